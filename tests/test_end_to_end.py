@@ -47,20 +47,30 @@ def _clock_errors(processed, device, times):
 
 
 def test_clocks_match_the_truth(processed):
-    """Cameras agree with each other within 2 ms RMS (one field is 20 ms); the IMU ties are looser.
+    """Cameras within 2 ms RMS of each other and of the IMU the switch hits (one field is 20 ms).
 
     The cameras are tied to each other by the LED events and then by the
-    bundle residuals of the moving LED; to the IMU clock only by the two
-    switch knocks, sampled at 100 Hz, and the person IMU to the ship IMU by
-    cross-correlation over this short record: those bounds are stated apart.
+    bundle residuals of the moving LED; to the person's Xbus clock by the
+    switch knocks (+-5 ms at 100 Hz) refined by the subject's lean seen by
+    both (orientation summary ``lean_tie``). The person IMU is tied to the
+    ship IMU (the trial clock) by the ship's motion both sense: over this
+    20 s record that is good to a few ms (it improves as the square root of
+    the record's length), so the cameras' error on the trial clock is
+    bounded by the sum.
     """
     times = np.linspace(1.0, 19.0, 10)
     cams = {c: _clock_errors(processed, c, times) for c in ("cam1", "cam2", "cam3")}
+    person = _clock_errors(processed, "person", times)
     rel = np.concatenate([cams[c] - cams["cam1"] for c in ("cam2", "cam3")])
     assert np.sqrt(np.mean(rel**2)) <= 0.002, f"camera-to-camera RMS {1e3 * np.sqrt(np.mean(rel**2)):.2f} ms"
+    to_person = np.concatenate([cams[c] - person for c in cams])
+    rms = float(np.sqrt(np.mean(to_person**2)))
+    assert rms <= 0.002, f"camera-to-person-IMU RMS {1e3 * rms:.2f} ms"
+    assert np.abs(person).max() <= 0.004
     absolute = np.concatenate(list(cams.values()))
-    assert np.sqrt(np.mean(absolute**2)) <= 0.010, f"camera-to-IMU RMS {1e3 * np.sqrt(np.mean(absolute**2)):.2f} ms"
-    assert np.abs(_clock_errors(processed, "person", times)).max() <= 0.005
+    assert np.sqrt(np.mean(absolute**2)) <= 0.005, f"camera-to-trial RMS {1e3 * np.sqrt(np.mean(absolute**2)):.2f} ms"
+    tie = json.loads((processed / "out" / "summary.json").read_text())["orientation"]["lean_tie"]
+    assert tie["used"] and tie["source"].startswith("person MTx relative to deck MTx") and tie["sigma_ms"] < 1.0
 
 
 def test_camera_poses_match_the_truth(processed):

@@ -11,6 +11,7 @@ from trialproc.biomech.angles import (
     check_alpha_gamma_phi,
     check_inverted_pendulum,
     gamma_from_led,
+    lean_from_deck_sensor,
     phi_from_ship_attitude,
     sway_basis,
 )
@@ -262,3 +263,44 @@ def test_bad_inputs() -> None:
         check_alpha_gamma_phi(np.full(3, np.nan), np.zeros(3), np.zeros(3))
     with pytest.raises(ParameterError, match="max_out_of_plane_rad: must be finite and > 0"):
         check_inverted_pendulum(gamma_from_led(s["led"], ANKLE, facing="port"), max_out_of_plane_rad=0.0)
+
+
+def _orientation_stream(t: np.ndarray, R: np.ndarray) -> Stream:
+    q = Rotation.from_matrix(R).as_quat()  # x, y, z, w
+    cols = {"q_w": q[:, 3], "q_x": q[:, 0], "q_y": q[:, 1], "q_z": q[:, 2]}
+    return Stream.from_arrays(t, cols, dict.fromkeys(cols, "1"), frame="ENU", source="mtx")
+
+
+def test_lean_relative_to_a_deck_sensor_cancels_the_ship_and_the_mountings() -> None:
+    """Ship rolling, pitching and turning; both MTx mounted askew: the relative lean is gamma - gamma_mid."""
+    t = np.arange(0, 20, 0.01)
+
+    def ship_at(t: np.ndarray) -> Rotation:
+        return Rotation.from_euler("zyx", np.c_[0.3 + 0.02 * t, 0.05 * np.sin(0.7 * t), 0.12 * np.sin(1.1 * t + 0.3)])
+
+    ship = ship_at(t)
+    gamma = 0.04 * np.sin(2.1 * t) + 0.02 * np.sin(5.3 * t + 1.0)
+    axis = np.array([0.2, 1.0, 0.0]) / np.hypot(0.2, 1.0)  # the ankle axis in the ship frame
+    body = Rotation.from_rotvec(gamma[:, None] * axis)
+    person_mount = Rotation.from_euler("xyz", [80, -5, 30], degrees=True)
+    deck_mount = Rotation.from_euler("xyz", [3, 2, -120], degrees=True)
+    person = _orientation_stream(t, (ship * body * person_mount).as_matrix())
+    deck = _orientation_stream(t, (ship * deck_mount).as_matrix())
+    lean = lean_from_deck_sensor(person, deck)
+    check_stream_contract(lean)
+    got = lean.column("lean")
+    want = gamma - gamma[t.size // 2]
+    sign = np.sign(got @ want)
+    assert np.abs(sign * got - want).max() < 1e-9
+    # on other instants the deck sensor is interpolated (slerp): still exact to the interpolation
+    deck_half = _orientation_stream(t[::2] + 0.005, (ship_at(t[::2] + 0.005) * deck_mount).as_matrix())
+    got2 = lean_from_deck_sensor(person, deck_half).column("lean")
+    inner = (t > 0.1) & (t < 19.9)
+    assert np.abs(np.sign(got2 @ want) * got2 - want)[inner].max() < 1e-4
+
+
+def test_lean_relative_to_a_deck_sensor_bad_input() -> None:
+    t = np.arange(2.0)
+    s = _orientation_stream(t, np.stack([np.eye(3)] * 2))
+    with pytest.raises(ParameterError, match="person_imu: fewer than three instants with both orientations"):
+        lean_from_deck_sensor(s, s)

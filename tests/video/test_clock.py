@@ -17,6 +17,7 @@ from trialproc.sync.clock import (
     fit_clock_by_correlation,
     fit_clock_map,
     match_events,
+    refine_lag,
 )
 from trialproc.types import ClockMap, Stream
 
@@ -130,6 +131,40 @@ def test_lag_from_cross_correlation_is_sub_sample(rng) -> None:
     assert r.correlation > 0.99 and 0 < r.sigma_s < 0.005
 
 
+@pytest.mark.parametrize("lag", [0.0, 0.00337, -0.0121])
+def test_refined_lag_between_unaligned_noisy_records_is_unbiased(lag) -> None:
+    """b samples a(t - lag) at other instants than a, with noise, a bias and a drift; 20 noise draws."""
+
+    def sig(t: np.ndarray) -> np.ndarray:
+        return np.sin(1.3 * t) + 0.5 * np.sin(3.1 * t + 0.2) + 0.2 * np.sin(7.0 * t)
+
+    t_a = np.arange(0, 60, 0.01)
+    t_b = np.arange(5, 50, 0.02) + 0.0033  # 50 Hz, off the 100-Hz grid
+    errs, sigmas = [], []
+    for seed in range(20):
+        g = np.random.default_rng(seed)
+        a = sig(t_a) + g.normal(0, 0.01, t_a.size)
+        b = sig(t_b - lag) + 0.3 + 0.01 * (t_b - 27) + g.normal(0, 0.01, t_b.size)
+        r = refine_lag(t_a, a, t_b, b, max_lag_s=0.02)
+        errs.append(r.lag_s - lag)
+        sigmas.append(r.sigma_s)
+        assert r.correlation > 0.999
+    errs_a = np.array(errs)
+    assert abs(errs_a.mean()) < 3 * np.std(errs_a) / np.sqrt(errs_a.size) + 2e-5  # no bias
+    assert np.std(errs_a) < 1.5 * np.mean(sigmas) and np.std(errs_a) > 0.5 * np.mean(sigmas)  # honest sigma
+    assert np.abs(errs_a).max() < 5 * np.mean(sigmas) < 1e-3  # a tenth of a 100-Hz sample at worst
+
+
+def test_refined_lag_bad_input() -> None:
+    t = np.arange(0, 10, 0.01)
+    with pytest.raises(ParameterError, match="t_a: needs four or more strictly increasing times"):
+        refine_lag(t[::-1], t, t, t, max_lag_s=0.01)
+    with pytest.raises(SyncError, match="lag refinement: the two records barely overlap"):
+        refine_lag(t, np.sin(t), t + 100, np.sin(t), max_lag_s=0.01)
+    with pytest.raises(ParameterError, match="max_lag_s"):
+        refine_lag(t, np.sin(t), t, np.sin(t), max_lag_s=0.0)
+
+
 def test_person_imu_clock_from_the_ship_motion(rng) -> None:
     t_ship = np.arange(0, 600, 0.01)
     ship = _imu(
@@ -140,7 +175,8 @@ def test_person_imu_clock_from_the_ship_motion(rng) -> None:
     g = ship_rate(offset + rate * t_person) + rng.normal(0, 2e-3, (t_person.size, 3))
     person = _imu(t_person, np.tile([0, 0, 9.81], (t_person.size, 1)), g)
     m = fit_clock_by_correlation(ship, person, max_lag_s=2.0, approx_offset_s=4.0, n_windows=3)
-    assert m.to_trial(300.0) == pytest.approx(offset + rate * 300.0, abs=5e-3)  # half a 100-Hz sample
+    # the correlation peak, then least squares around it: well within a tenth of a 100-Hz sample
+    assert m.to_trial(300.0) == pytest.approx(offset + rate * 300.0, abs=1e-3)
     assert m.rate == pytest.approx(rate, abs=30e-6)
 
 

@@ -170,3 +170,32 @@ def test_a_wrong_field_order_flag_shows_in_the_led_path(make_clip) -> None:
     assert dmg_good.count("field_order_reversed") == 0 and dmg_bad.count("field_order_reversed") == 1
     with pytest.raises(FormatError, match="the LED zig-zags.*read it with the other field_order"):
         track_leds(iter_fields(path, field_order="tff"), strict=True)
+
+
+@pytest.mark.parametrize("phase", [0.15, 0.5, 0.85])
+def test_switch_instants_of_a_bright_and_a_dim_led_on_a_textured_wall(phase: float) -> None:
+    """One camera sees the sync LED bright and the switch LED dim, in front of a textured wall.
+
+    Each event's full level comes from its own on period and the wall under
+    the window is measured in the dark fields: with one level for the whole
+    track the dim LED's instants would be off by most of a field.
+    """
+    r = FieldRenderer(120, 160, Background(level=50, texture=3.0, texture_scale_px=2.0, seed=4), noise_sigma=1.5,
+                      seed=12)
+    bright = (0.2 + phase * 0.02, 0.61 + (1 - phase) * 0.02)
+    dim = (1.0 + (1 - phase) * 0.02, 1.43 + phase * 0.02)
+
+    def blobs(t: float) -> tuple[Blob, ...]:
+        out = []
+        for (x, y, peak), span in (((50.3, 40.6, 170.0), bright), ((110.6, 80.2, 50.0), dim)):
+            if (f := lit_fraction(t, [span])) > 0:
+                out.append(Blob(x, y, 4.0, peak, exposure=f))
+        return tuple(out)
+
+    track, _ = track_leds(_fields(r, blobs, 100))
+    assert len(track.onsets) == len(track.offsets) == 2
+    # the bright LED to a twentieth of a field; the dim one (a fifth as bright) to a quarter
+    assert track.onsets[0] == pytest.approx(bright[0], abs=1e-3)
+    assert track.offsets[0] == pytest.approx(bright[1], abs=1e-3)
+    assert track.onsets[1] == pytest.approx(dim[0], abs=5e-3)
+    assert track.offsets[1] == pytest.approx(dim[1], abs=5e-3)

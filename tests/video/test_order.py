@@ -1,6 +1,7 @@
 """Field order settled from the LED's own path; the swap only re-stamps the two fields of each frame."""
 
 import numpy as np
+import pytest
 
 from trialproc.video.led import LedTrack
 from trialproc.video.order import should_swap, swap_field_order
@@ -30,8 +31,25 @@ def test_right_order_is_kept_and_wrong_order_is_swapped_back():
     assert np.all(np.diff(fixed.t_device) > 0)
 
 
-def test_swap_moves_event_instants_with_their_field():
-    tr = _track()
-    sw = swap_field_order(tr)
-    # 0.5 s falls in field 25 (odd): one field earlier; 6.0 s in field 300 (even): one field later
-    assert np.allclose(sw.onsets, (0.48,)) and np.allclose(sw.offsets, (6.02,))
+def test_swap_recomputes_the_switch_instants_from_the_fields():
+    """An LED lit from 1.003 s to 2.011 s, measured in the wrong field order, then corrected."""
+    from trialproc.video.led import switch_times
+
+    n, T = 200, 0.02
+    t = np.arange(n) * T
+    t_on, t_off, full = 1.003, 2.011, 400.0
+    lit = np.clip((np.minimum(t + T / 2, t_off) - np.maximum(t - T / 2, t_on)) / T, 0, 1)
+    seen = lit > 0.3  # dimmer fields are not detected; they are measured where the LED is (edge)
+    inten = np.where(seen, full * lit, np.nan)
+    edge = np.where(~seen & (lit < 1), full * lit, np.nan)
+    par = (np.arange(n) % 2).astype(np.int8)
+    x = np.where(seen, 50.0, np.nan)
+    good = switch_times(LedTrack(t, par, x, x.copy(), inten, seen.copy(), np.zeros(n, np.uint8), (), (), "c",
+                                 edge, T))
+    assert good.onsets == pytest.approx((t_on,), abs=1e-9) and good.offsets == pytest.approx((t_off,), abs=1e-9)
+    o = t.reshape(-1, 2)[:, ::-1].ravel().argsort()  # as read with the other order
+    bad = switch_times(LedTrack(t, par[o], x[o], x[o], inten[o], seen[o], np.zeros(n, np.uint8), (), (), "c",
+                                edge[o], T))
+    assert bad.onsets != pytest.approx((t_on,), abs=1e-3)
+    fixed = swap_field_order(bad)
+    assert fixed.onsets == pytest.approx((t_on,), abs=1e-9) and fixed.offsets == pytest.approx((t_off,), abs=1e-9)

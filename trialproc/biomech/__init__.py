@@ -5,6 +5,7 @@ from .angles import (
     check_alpha_gamma_phi,
     check_inverted_pendulum,
     gamma_from_led,
+    lean_from_deck_sensor,
     phi_from_ship_attitude,
 )
 from .com import ComResult, estimate_com
@@ -17,6 +18,7 @@ __all__ = [
     "estimate_com",
     "gamma_from_led",
     "alpha_from_imu",
+    "lean_from_deck_sensor",
     "phi_from_ship_attitude",
     "check_alpha_gamma_phi",
     "check_inverted_pendulum",

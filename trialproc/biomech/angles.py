@@ -51,6 +51,7 @@ __all__ = [
     "gamma_from_led",
     "alpha_from_imu",
     "phi_from_ship_attitude",
+    "lean_from_deck_sensor",
     "AngleResidual",
     "check_alpha_gamma_phi",
     "PendulumCheck",
@@ -266,6 +267,48 @@ def alpha_from_imu(
         source=f"alpha_from_imu({person_imu.source})",
         meta={"facing": facing, "global_frame": gframe},
     )
+
+
+def lean_from_deck_sensor(person_imu: Stream, deck_imu: Stream, /) -> Stream:
+    """The body's rotation relative to the deck, from the person's MTx and an MTx fixed to the deck.
+
+    Both sensors' orientations are in one global frame and on one clock (two
+    MTx on one Xbus Master). The person's orientation in the deck sensor's
+    frame, ``R_rel(t) = R_deck(t)^T R_person(t)``, turns about the ankle
+    axis only while the subject sways in the sway plane, whatever the two
+    sensors' mountings; the rotation from its mid-record value, projected on
+    its principal axis, is ``gamma(t) - gamma_mid`` up to its sign (fix the
+    sign against another measurement of gamma). The ship's motion and
+    heading cancel, and so does any error the two sensors share.
+
+    Returns
+    -------
+    Stream
+        Column ``lean`` (rad) at the person stream's instants (deck stream
+        interpolated when its instants differ), frame ``sway:relative``.
+    """
+    from scipy.spatial.transform import Rotation
+
+    Rp = R_global_from_stream(person_imu)
+    if deck_imu.t.size == person_imu.t.size and np.allclose(deck_imu.t, person_imu.t, atol=1e-6):
+        Rd = R_global_from_stream(deck_imu)
+    else:
+        rot = Rotation.from_matrix(R_global_from_stream(deck_imu))
+        from scipy.spatial.transform import Slerp
+
+        inside = np.clip(person_imu.t, deck_imu.t[0], deck_imu.t[-1])
+        Rd = Slerp(deck_imu.t, rot)(inside).as_matrix()
+    R_rel = np.einsum("nji,njk->nik", Rd, Rp)
+    ok = np.isfinite(R_rel).all(axis=(1, 2))
+    if ok.sum() < 3:
+        raise ParameterError("person_imu", "fewer than three instants with both orientations")
+    R0 = R_rel[np.flatnonzero(ok)[ok.sum() // 2]]
+    v = np.full((R_rel.shape[0], 3), np.nan)
+    v[ok] = Rotation.from_matrix(R_rel[ok] @ R0.T).as_rotvec()
+    _, _, Vt = np.linalg.svd(v[ok] - v[ok].mean(0), full_matrices=False)
+    lean = v @ Vt[0]
+    return Stream.from_arrays(person_imu.t, {"lean": lean}, {"lean": "rad"}, frame="sway:relative",
+                              source="angles:lean_relative")
 
 
 def phi_from_ship_attitude(

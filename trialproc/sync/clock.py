@@ -13,6 +13,11 @@ Each device ``d`` gets ``trial_time = offset_s + rate * device_time``
 * The ship motion that both IMUs sense: the lag that maximises the
   cross-correlation of their angular-rate magnitudes (with parabolic sub-sample
   interpolation), in two or more windows for the rate: person-IMU-to-ship maps.
+* A signal two kinds of device both measure, once the coarse ties exist: the
+  subject's lean from video against the same lean from the MTx and the ship
+  IMU (:func:`refine_lag`, a least-squares delay with a bias and a drift):
+  the fine camera-to-IMU offset, where a switch knock sampled at 100 Hz
+  alone leaves +-5 ms.
 
 Every fit is a weighted least-squares line through matched event pairs, with
 the parameter covariance ``(A^T W A)^-1`` (scaled by the residual variance
@@ -43,6 +48,7 @@ __all__ = [
     "match_events",
     "detect_switch_events",
     "estimate_lag",
+    "refine_lag",
     "fit_clock_by_correlation",
     "sync_cameras",
     "sync_trial",
@@ -311,6 +317,95 @@ def estimate_lag(
     return LagResult(float((lags[k] + frac) * dt), sigma, rho, n)
 
 
+def refine_lag(
+    t_a: NDArray[np.float64],
+    y_a: NDArray[np.float64],
+    t_b: NDArray[np.float64],
+    y_b: NDArray[np.float64],
+    *,
+    max_lag_s: float,
+    around_s: float = 0.0,
+    step_s: float = 0.0005,
+    lowpass_frac: float = 0.125,
+) -> LagResult:
+    """Small delay of b behind a by least squares: ``y_b(t) ~ y_a(t - lag) + c0 + c1 (t - t_mid)``.
+
+    For two measurements of one signal whose clocks already agree to a field
+    or so (e.g. a lean angle from video and from an IMU): ``a`` is
+    interpolated (cubic spline) at ``t_b - lag`` on a grid of lags within
+    ``around_s +- max_lag_s``; a constant bias and a linear drift between the two
+    sensors are fitted away at each lag; a parabola through the smallest
+    residual sum and its neighbours gives the lag. Its 1-sigma is the
+    least-squares one, ``s / sqrt(sum (dy_a/dt)^2)`` with ``s`` the residual
+    RMS and the slope taken after the bias and drift are projected out (it
+    assumes independent residuals: read it as a lower bound when they are
+    correlated).
+
+    ``a`` is first low-passed without phase (Butterworth, forward and back)
+    at ``lowpass_frac`` times its sampling rate: a spline through noisy
+    samples has less noise between them than at them, which pulls an
+    unfiltered fit towards lags that put ``t_b`` between the samples of
+    ``a`` (by a good part of a sample); 0 turns it off.
+
+    Returns
+    -------
+    LagResult
+        ``correlation`` is that of ``y_b`` with the shifted ``y_a``, both without bias and drift.
+    """
+    from scipy.interpolate import CubicSpline
+
+    ta, ya = check_finite("t_a", t_a), check_finite("y_a", y_a)
+    tb, yb = check_finite("t_b", t_b), check_finite("y_b", y_b)
+    check_positive("max_lag_s", max_lag_s)
+    check_positive("step_s", step_s)
+    if ta.size < 4 or np.any(np.diff(ta) <= 0):
+        raise ParameterError("t_a", "needs four or more strictly increasing times")
+    sel = (tb - around_s - max_lag_s >= ta[0]) & (tb - around_s + max_lag_s <= ta[-1])
+    if sel.sum() < 16:
+        raise SyncError("lag refinement: the two records barely overlap in time")
+    tb, yb = tb[sel], yb[sel]
+    if lowpass_frac > 0 and ta.size > 30:
+        from scipy.signal import butter, sosfiltfilt
+
+        fs = 1.0 / float(np.median(np.diff(ta)))
+        ya = sosfiltfilt(butter(4, min(lowpass_frac, 0.45) * fs, fs=fs, output="sos"), ya)
+    spline = CubicSpline(ta, ya)
+    tm = 0.5 * (tb[0] + tb[-1])
+    X = np.stack([np.ones_like(tb), tb - tm], axis=1)
+    Xp = np.linalg.pinv(X)
+
+    def detrend(v: NDArray[np.float64]) -> NDArray[np.float64]:  # bias and drift projected out
+        out: NDArray[np.float64] = v - X @ (Xp @ v)
+        return out
+
+    def sse(lag: float) -> float:
+        r = detrend(yb - spline(tb - lag))
+        return float(r @ r)
+
+    lags = around_s + np.arange(-max_lag_s, max_lag_s + 0.5 * step_s, step_s)
+    cost = np.array([sse(float(L)) for L in lags])
+    k = int(np.argmin(cost))
+    lag = float(lags[k])
+    if 0 < k < lags.size - 1:
+        c0, c1, c2 = cost[k - 1 : k + 2]
+        den = c0 - 2 * c1 + c2
+        if den > 0:
+            lag += float(0.5 * (c0 - c2) / den * step_s)
+    else:
+        log.warning("lag refinement: minimum at the edge of %+.4f +- %.4f s: the coarse tie is off by more",
+                    around_s, max_lag_s)
+    fit = spline(tb - lag)
+    r = detrend(yb - fit)
+    n = int(tb.size)
+    s2 = float(r @ r) / max(n - 3, 1)
+    slope = detrend(spline(tb - lag, 1))
+    g = float(slope @ slope)
+    sigma = float(np.sqrt(s2 / g)) if g > 0 else float("inf")
+    fc, bc = detrend(fit), detrend(yb)
+    den = float(np.sqrt((fc @ fc) * (bc @ bc)))
+    return LagResult(lag, sigma, float(fc @ bc / den) if den > 0 else 0.0, n)
+
+
 def fit_clock_by_correlation(
     reference: Stream,
     device: Stream,
@@ -340,6 +435,11 @@ def fit_clock_by_correlation(
             continue
         # b = device record shifted onto the reference clock; b(t) ~ a(t - lag) means reference = shifted + (-lag)
         r = estimate_lag(ta, ya, tb[sel], yb[sel], max_lag_s=max_lag_s)
+        # the correlation peak's parabola is biased by a fraction of a sample: least squares around it
+        dt = float(np.median(np.diff(tb[sel])))
+        fine = refine_lag(ta, ya, tb[sel], yb[sel], max_lag_s=2 * dt, around_s=r.lag_s, step_s=dt / 20)
+        if abs(fine.lag_s - r.lag_s) < 2 * dt:
+            r = fine
         mid = 0.5 * (lo + hi)
         dev_t.append(mid - approx_offset_s)
         ref_t.append(mid - r.lag_s)

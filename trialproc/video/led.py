@@ -16,14 +16,21 @@ the predicted position wins, else the brightest. A saturated blob keeps its
 centroid (a flat top is still symmetric) but is flagged, and is not used as
 the reference of a fully lit field.
 
-Sub-field switching times (:func:`track_leds`): the field in which the LED
+Sub-field switching times (:func:`switch_times`): the field in which the LED
 turns on is only partly exposed. With a field's exposure window
 ``[t - T/2, t + T/2]`` and ``I_full`` the integrated intensity of a fully lit
 field, a lit fraction ``f = I / I_full`` places the onset at
 ``t + T/2 - f T``. The field before the first detection is measured too (at
-the same place, without a threshold), so an onset late in that field is not
-lost: with exposure ``T`` equal to the field period the onset is
-``t_k + T/2 - (f_{k-1} + f_k) T``. Offsets mirror this.
+the same place, without a threshold: the track's ``edge_intensity``), so an
+onset late in that field is not lost: with exposure ``T`` equal to the field
+period the onset is ``t_k + T/2 - (f_{k-1} + f_k) T``. Offsets mirror this.
+``I_full`` is taken next to each event (the fully lit fields of the same on
+period): one camera sees the sync LED, the switch LED and the wand at very
+different brightness, so one level for the whole track would misplace events
+by a good part of a field. Both are measured above a baseline, the window's
+sum in the fields that are certainly dark (two before the onset's pair of
+fields, two after the offset's): a textured background leaves a sum of its
+own under the window that would otherwise read as light.
 """
 
 from __future__ import annotations
@@ -47,6 +54,7 @@ __all__ = [
     "detect_led",
     "track_leds",
     "check_led_field_order",
+    "switch_times",
     "FLAG_SATURATED",
     "FLAG_PARTIAL",
     "FLAG_AMBIGUOUS",
@@ -102,6 +110,12 @@ class LedTrack:
         Sub-field switch-on / switch-off instants, camera clock, s.
     source : str
         Camera id or file name.
+    edge_intensity : ndarray, shape (n_fields,), optional
+        Intensity measured where the LED was, in the field just before an
+        on period and just after one (NaN elsewhere): the partly lit fields
+        too dim to detect, which :func:`switch_times` needs.
+    exposure_s : float
+        Exposure time of one field, s.
     """
 
     t_device: NDArray[np.float64]
@@ -114,6 +128,8 @@ class LedTrack:
     onsets: tuple[float, ...] = ()
     offsets: tuple[float, ...] = ()
     source: str = ""
+    edge_intensity: NDArray[np.float64] | None = None
+    exposure_s: float = 0.02
 
     def __len__(self) -> int:
         return int(self.t_device.size)
@@ -130,7 +146,11 @@ class LedTrack:
             "parity": self.parity.astype(np.float64),
         }
         units = {"x": "px", "y": "px", "intensity": "a.u.", "on": "bool", "flags": "count", "parity": "count"}
-        meta = {"onsets_s": list(self.onsets), "offsets_s": list(self.offsets), "clock": "device"}
+        if self.edge_intensity is not None:
+            cols["edge_intensity"] = self.edge_intensity
+            units["edge_intensity"] = "a.u."
+        meta = {"onsets_s": list(self.onsets), "offsets_s": list(self.offsets), "clock": "device",
+                "exposure_s": self.exposure_s}
         return Stream.from_arrays(self.t_device, cols, units, frame=f"image:{cam}", source=cam, meta=meta)
 
 
@@ -452,14 +472,22 @@ def track_leds(
     ys: list[float] = []
     inten: list[float] = []
     flags: list[int] = []
-    before: dict[int, float] = {}  # index of a first-on field -> intensity in the field before it
-    after: dict[int, float] = {}  # index of a first-off field -> intensity at the last position
-    prev: Field | None = None
+    # intensity where the LED is, in the fields around each on period that do not show it: the field
+    # before the first detection and the two before that (certainly dark: the baseline of the
+    # background under the window), the first field after the last detection and the two after it
+    edge: dict[int, float] = {}
+    recent: list[Field] = []  # the last three fields, oldest first
     # first detection after an absence, waiting for the next one to know the velocity:
-    # (index, the field before it, x, y)
-    pending: tuple[int, Field, float, float] | None = None
+    # (index, the fields before it, x, y)
+    pending: tuple[int, list[Field], float, float] | None = None
+    trail: tuple[float, float, int] | None = None  # (x, y, fields left) to measure after an on period
     hist: list[tuple[float, float, float]] = []  # (t, x, y) of the last detections
     crops: dict[int, NDArray[np.uint8]] = {}
+
+    def measure_back(j: int, before: list[Field], x: float, y: float, vx: float, vy: float) -> None:
+        for k, pf in enumerate(reversed(before), start=1):  # field j - k, where the LED was then
+            edge[j - k] = _measure_at(pf, x - k * vx, y - k * vy, half_window_px, _scene_of(pf, background))
+
     for i, f in enumerate(fields):
         pred = None
         if hist and f.t - hist[-1][0] < 0.1:
@@ -481,33 +509,35 @@ def track_leds(
             inten.append(np.nan)
             flags.append(0)
             if pending is not None:  # a one-field blip: no velocity
-                before[pending[0]] = _measure_at(pending[1], pending[2], pending[3], half_window_px,
-                                                 _scene_of(pending[1], background))  # fmt: skip
+                measure_back(pending[0], pending[1], pending[2], pending[3], 0.0, 0.0)
                 pending = None
             if was_on:
                 px, py = pred if pred is not None else (xs[-2], ys[-2])
-                after[i] = _measure_at(f, px, py, half_window_px, _scene_of(f, background))
+                trail = (px, py, 3)
                 crops[i] = _crop(f, xs[-2], ys[-2])
+            if trail is not None:
+                edge[i] = _measure_at(f, trail[0], trail[1], half_window_px, _scene_of(f, background))
+                trail = (trail[0], trail[1], trail[2] - 1) if trail[2] > 1 else None
         else:
-            if pending is not None:  # where the LED was in the field before its first detection
-                j, pf, xp, yp = pending
-                before[j] = _measure_at(pf, 2 * xp - det.x, 2 * yp - det.y, half_window_px, _scene_of(pf, background))
+            trail = None
+            if pending is not None:  # where the LED was in the fields before its first detection
+                j, before, xp, yp = pending
+                measure_back(j, before, xp, yp, det.x - xp, det.y - yp)
                 pending = None
-            if not was_on and prev is not None:
-                pending = (i, prev, det.x, det.y)
+            if not was_on and recent:
+                pending = (i, list(recent), det.x, det.y)
             xs.append(det.x)
             ys.append(det.y)
             inten.append(det.intensity)
             flags.append((FLAG_SATURATED if det.saturated else 0) | (FLAG_AMBIGUOUS if det.n_candidates > 1 else 0))
             hist = [*hist[-1:], (f.t, det.x, det.y)]
-        prev = f
+        recent = [*recent[-2:], f]
         if i % 50 == 0:
             report(progress, i, total_fields, f"led {source}")
     if pending is not None:
-        before[pending[0]] = _measure_at(pending[1], pending[2], pending[3], half_window_px,
-                                         _scene_of(pending[1], background))  # fmt: skip
+        measure_back(pending[0], pending[1], pending[2], pending[3], 0.0, 0.0)
     report(progress, len(t), total_fields, f"led {source}")
-    return _finish(t, par, xs, ys, inten, flags, before, after, crops, exposure_s=exposure_s,
+    return _finish(t, par, xs, ys, inten, flags, edge, crops, exposure_s=exposure_s,
                    min_off=min_off_fields, diagnostic=diagnostic, strict=strict, source=source)  # fmt: skip
 
 
@@ -518,8 +548,7 @@ def _finish(
     ys: list[float],
     inten: list[float],
     flags_l: list[int],
-    before: dict[int, float],
-    after: dict[int, float],
+    edge_at: dict[int, float],
     crops: dict[int, NDArray[np.uint8]],
     *,
     exposure_s: float,
@@ -549,25 +578,12 @@ def _finish(
             log.warning("%s: no LED in field(s) %d-%d inside an on period", source, a + 1, b - 1)
             if diagnostic is not None and (a + 1) in crops:
                 diagnostic(f"no_led_field{a + 1:06d}", crops[a + 1])
-    full = _full_level(inten_a, flags, seen)
-    onsets: list[float] = []
-    offsets: list[float] = []
-    trans = np.flatnonzero(np.diff(on.astype(np.int8)))
-    for k in trans:
-        if not on[k]:  # off -> on at field k + 1
-            j = int(k + 1)
-            f_now = np.clip(inten_a[j] / full, 0, 1)
-            f_prev = np.clip(before.get(j, 0.0) / full, 0, 1) if np.isfinite(before.get(j, 0.0)) else 0.0
-            onsets.append(float(tt[j] + exposure_s / 2 - (f_now + f_prev) * exposure_s))
-            flags[j] |= FLAG_PARTIAL
-        else:  # on -> off at field k + 1: last lit field k
-            j = int(k)
-            f_now = np.clip(inten_a[j] / full, 0, 1) if seen[j] else 0.0
-            f_next = after.get(j + 1, 0.0)
-            f_next = np.clip(f_next / full, 0, 1) if np.isfinite(f_next) else 0.0
-            offsets.append(float(tt[j] - exposure_s / 2 + (f_now + f_next) * exposure_s))
-            flags[j] |= FLAG_PARTIAL
-    track = LedTrack(tt, np.array(par, dtype=np.int8), x, y, inten_a, on, flags, tuple(onsets), tuple(offsets), source)
+    edge = np.full(tt.size, np.nan)
+    for k, v in edge_at.items():
+        if 0 <= k < tt.size and not seen[k]:
+            edge[k] = v
+    track = switch_times(LedTrack(tt, np.array(par, dtype=np.int8), x, y, inten_a, on, flags, (), (), source,
+                                  edge, exposure_s), min_off_fields=min_off)
     ratio, n_used = check_led_field_order(track)
     if ratio > 4.0 and n_used >= 10:
         what = f"the LED zig-zags ({ratio:.0f}x smoother with the fields of each frame swapped)"
@@ -577,6 +593,84 @@ def _finish(
         log.warning("%s: %s; %s", source, what, hint)
         dmg.add("field_order_reversed", None, unit="field")
     return track, dmg.freeze()
+
+
+def switch_times(track: LedTrack, *, n_level: int = 8, min_off_fields: int = 3) -> LedTrack:
+    """The track with its sub-field onsets and offsets (re)computed from its fields.
+
+    Each event's full level ``I_full`` is the median of up to ``n_level``
+    fully lit, unsaturated fields of the same on period next to it (after an
+    onset, before an offset); of saturated ones when that is all there is
+    (the level is then low and the event a little late or early); the whole
+    track's level only when the on period has no fully lit field. The
+    partly lit fields are flagged ``FLAG_PARTIAL``. Used by
+    :func:`track_leds` and again after a field-order correction (the fields
+    then follow each other differently).
+    """
+    from dataclasses import replace
+
+    tt, inten = track.t_device, track.intensity
+    flags = track.flags & ~np.uint8(FLAG_PARTIAL)
+    edge = track.edge_intensity if track.edge_intensity is not None else np.full(tt.size, np.nan)
+    seen = np.isfinite(track.x)
+    # an on period begins and ends with a field that shows the LED (after a field-order correction a
+    # bridged dropout can land at either end: it is then a dim, partly lit field, not a lit one)
+    on = track.on & (np.cumsum(seen) > 0) & (np.cumsum(seen[::-1])[::-1] > 0)
+    # and an absence shorter than min_off_fields between two fields that show it is a dropout, as in
+    # track_leds (after a field-order correction the two fields of a frame have changed places)
+    idx = np.flatnonzero(seen)
+    for a, b in zip(idx[:-1], idx[1:], strict=True):
+        if 1 < b - a <= min_off_fields:
+            on[a + 1 : b] = True
+    for k in np.flatnonzero(np.diff(on.astype(np.int8))):
+        step = 1 if not on[k] else -1  # into the on period, from its first or its last field
+        j = int(k + 1 if step == 1 else k)
+        while 0 <= j < on.size and on[j] and not seen[j]:
+            on[j] = False
+            j += step
+    full_track = _full_level(inten, flags, seen)
+    T = track.exposure_s
+    usable = seen & ((flags & FLAG_SATURATED) == 0) & np.isfinite(inten)
+
+    def frac(v: float, level: float) -> float:
+        return float(np.clip(v / level, 0.0, 1.0)) if np.isfinite(v) and level > 0 else 0.0
+
+    def level(j: int, step: int) -> float:
+        vals: list[float] = []
+        clipped: list[float] = []
+        k = j + step
+        while 0 <= k < tt.size and on[k] and len(vals) < n_level:
+            # the other end of a short on period is partly lit too
+            if seen[k] and np.isfinite(inten[k]) and 0 <= k + step < tt.size and on[k + step]:
+                (vals if usable[k] else clipped).append(float(inten[k]))
+            k += step
+        # a saturated LED's level is too low, but nearer than another LED's
+        return float(np.median(vals or clipped)) if vals or clipped else full_track
+
+    def baseline(a: int, b: int) -> float:
+        """What the window holds where the LED is while it is dark (fields a..b-1, certainly off)."""
+        v = edge[max(a, 0) : max(b, 0)]
+        v = v[np.isfinite(v)]
+        return float(np.median(v)) if v.size else 0.0
+
+    onsets: list[float] = []
+    offsets: list[float] = []
+    for k in np.flatnonzero(np.diff(on.astype(np.int8))):
+        if not on[k]:  # off -> on at field k + 1 (the onset lies in field k or k + 1)
+            j = int(k + 1)
+            b = baseline(j - 3, j - 1)
+            full = level(j, +1) - b
+            f_now = frac((inten[j] if seen[j] else edge[j]) - b, full)
+            onsets.append(float(tt[j] + T / 2 - (f_now + frac(edge[j - 1] - b, full)) * T))
+        else:  # on -> off at field k + 1: last lit field k (the offset lies in field k or k + 1)
+            j = int(k)
+            b = baseline(j + 2, j + 4)
+            full = level(j, -1) - b
+            f_now = frac((inten[j] if seen[j] else edge[j]) - b, full)
+            f_next = frac(edge[j + 1] - b, full) if j + 1 < tt.size else 0.0
+            offsets.append(float(tt[j] - T / 2 + (f_now + f_next) * T))
+        flags[j] |= FLAG_PARTIAL
+    return replace(track, on=on, flags=flags, onsets=tuple(onsets), offsets=tuple(offsets))
 
 
 def check_led_field_order(track: LedTrack) -> tuple[float, int]:

@@ -15,7 +15,7 @@ from dataclasses import replace
 import numpy as np
 from numpy.typing import NDArray
 
-from .led import LedTrack, check_led_field_order
+from .led import LedTrack, check_led_field_order, switch_times
 
 __all__ = ["should_swap", "swap_field_order"]
 
@@ -34,19 +34,14 @@ def _swapped_times(t: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 def swap_field_order(track: LedTrack) -> LedTrack:
-    """The same measurements with the two fields of every frame in the other temporal order."""
+    """The same measurements with the two fields of every frame in the other temporal order.
+
+    The on/off instants are computed again (:func:`~trialproc.video.led.switch_times`):
+    which field precedes the first lit one changes with the order.
+    """
     t = _swapped_times(np.asarray(track.t_device, dtype=np.float64))
     o = np.argsort(t, kind="stable")
-    period = float(np.median(np.diff(track.t_device))) if len(track) > 1 else 0.02
-
-    def move(ts: tuple[float, ...]) -> tuple[float, ...]:
-        # a sub-field instant moves with its field: one field period later or earlier
-        out = []
-        for e in ts:
-            k = int(np.clip(np.searchsorted(track.t_device, e), 0, len(track) - 1))
-            out.append(e + (period if k % 2 == 0 else -period))
-        return tuple(sorted(out))
-
-    return replace(track, t_device=t[o], parity=track.parity[o], x=track.x[o], y=track.y[o],
-                   intensity=track.intensity[o], on=track.on[o], flags=track.flags[o],
-                   onsets=move(track.onsets), offsets=move(track.offsets))
+    edge = None if track.edge_intensity is None else track.edge_intensity[o]
+    return switch_times(replace(track, t_device=t[o], parity=track.parity[o], x=track.x[o], y=track.y[o],
+                                intensity=track.intensity[o], on=track.on[o], flags=track.flags[o],
+                                edge_intensity=edge))

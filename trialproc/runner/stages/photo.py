@@ -290,6 +290,7 @@ def orientation_stage(ctx: StageContext) -> StageOutput:
         if moved < 1e-4:
             break
     shifts, tie_info = _switch_tie_all_cameras(ctx, tracks, shifts)
+    shifts, lean_info = _lean_tie(ctx, tracks, shifts, res, tie_info)
     # LED tracks are correlated in time, so a step of a few hundredths of a pixel over thousands of points
     # is "significant"; a camera is flagged as moved from min_shift_px (effect size) on
     min_shift = float(ctx.params.get("min_shift_px", 0.25))
@@ -299,7 +300,7 @@ def orientation_stage(ctx: StageContext) -> StageOutput:
     doc = json.loads(path.read_text())
     from ...photogrammetry.camera import describe_model
 
-    for cid, mod in zip(ids, res.models):
+    for cid, mod in zip(ids, res.models, strict=True):
         doc["cameras"][cid]["intrinsics"] = describe_model(mod)
     from ...io.atomic import write_json_atomic
 
@@ -319,6 +320,7 @@ def orientation_stage(ctx: StageContext) -> StageOutput:
     out.files["sync"] = _write_refined_sync(ctx, shifts)
     out.summary = {
         "switch_tie": tie_info,
+        "lean_tie": lean_info,
         "clock_refinement": {"shifts": {k: {"offset_ms": 1e3 * v[0], "rate_ppm": 1e6 * v[1], "t_ref_s": v[2]}
                                         for k, v in shifts.items()}, "iterations": history},
         "sigma0_px": float(res.sigma0), "reprojection_rms_px": float(res.reprojection_rms_px),
@@ -328,7 +330,7 @@ def orientation_stage(ctx: StageContext) -> StageOutput:
         "median_point_sigma_m": float(np.nanmedian(np.linalg.norm(tri.sigmas, axis=1))) if hasattr(tri, "sigmas")
         else float("nan"),
         "any_camera_moved": any(v["moved"] for v in stability.values()), "stability": stability,
-        "intrinsics": {cid: describe_model(mod) for cid, mod in zip(ids, res.models)},
+        "intrinsics": {cid: describe_model(mod) for cid, mod in zip(ids, res.models, strict=True)},
     }
     return out
 
@@ -362,6 +364,85 @@ def _switch_tie_all_cameras(ctx: StageContext, tracks: dict[str, Any], shifts: d
     new = {k: (v[0] - delta, v[1], v[2]) for k, v in shifts.items()}
     return new, {"n": len(diffs), "correction_ms": -1e3 * delta, "sigma_ms": 1e3 * spread,
                  "differences_ms": [1e3 * d for d in diffs]}
+
+
+def _lean_tie(ctx: StageContext, tracks: dict[str, Any], shifts: dict[str, Shift], res: Any,
+              switch: dict[str, Any]) -> tuple[dict[str, Shift], dict[str, Any]]:
+    """Fine camera-to-IMU offset from the subject's lean, seen by the cameras and by the MTx.
+
+    The switch knocks tie the cameras to the person IMU's clock only to its
+    sample interval (+-5 ms at 100 Hz). Where the subject wears the LED, the
+    cameras measure gamma, and so do the IMUs: the person's MTx relative to a
+    second MTx fixed to the deck on the same Xbus Master
+    (:func:`~trialproc.biomech.angles.lean_from_deck_sensor`, one clock, the
+    one the switch hits), else alpha - phi with phi from the ship IMU (thesis
+    5.5.3; then the person-to-ship tie enters too). The least-squares delay
+    between the two (:func:`~trialproc.sync.clock.refine_lag`, within
+    ``+-lean_max_lag_s``) is combined with the switch tie by inverse variance
+    and moves all cameras together (they already agree with each other).
+    """
+    from ...biomech import gamma_from_led, lean_from_deck_sensor
+    from ...io.streams import read_stream
+    from ...photogrammetry.triangulate import triangulate
+    from ...sync.clock import refine_lag
+    from ...types import Stream
+    from .body import measured_lean, subject_led_segment
+
+    m = ctx.manifest
+    if not any(i.id == "person" for i in m.imus):
+        return shifts, {"used": False, "why": "no person IMU"}
+    ingest = ctx.upstream["ingest_imu"].files if "ingest_imu" in ctx.upstream else {}
+    partners = sorted(k for k in ingest if k.startswith("imu_person__"))
+    if partners:
+        c = ctx.upstream["sync"].summary["clocks"]["person"]
+        lean_dev = lean_from_deck_sensor(read_stream(ingest["imu_person"]), read_stream(ingest[partners[0]]))
+        lean_t, lean = c["offset_s"] + c["rate"] * lean_dev.t, lean_dev.column("lean")
+        source = f"person MTx relative to deck MTx {partners[0].removeprefix('imu_person__')}"
+    elif "deck_motion" in ctx.upstream and ctx.upstream["deck_motion"].status != "skipped":
+        alpha, phi = measured_lean(ctx)
+        assert alpha is not None
+        lean_t, lean = alpha.t, alpha.column("alpha") - np.interp(alpha.t, phi.t, phi.column("phi"))
+        source = "alpha (person MTx) - phi (ship IMU)"
+    else:
+        return shifts, {"used": False, "why": "no deck MTx on the Xbus and no ship IMU"}
+    ids = list(tracks)
+    t, uv = common_instants(tracks, ids[0], shifts_s=shifts)
+    keep = np.isfinite(uv[..., 0]).sum(0) >= 2
+    X = triangulate(uv[:, keep, :], res.models, res.poses).points
+    pts = Stream.from_arrays(t[keep], {"x": X[:, 0], "y": X[:, 1], "z": X[:, 2]}, {k: "m" for k in "xyz"},
+                             frame="ship", source="orientation")
+    ankle = np.asarray(m.subject.ankle_position_m)
+    sel = subject_led_segment(pts, ankle)
+    min_n = int(ctx.params.get("lean_min_samples", 100))
+    if sel.sum() < min_n:
+        return shifts, {"used": False, "why": f"the subject's LED seen at {int(sel.sum())} instants (< {min_n})"}
+    gamma = gamma_from_led(pts.replace(data=pts.data[sel]), tuple(float(v) for v in ankle), facing=m.subject.facing)
+    g = gamma.column("gamma")
+    gok = np.isfinite(g)
+    ok = np.isfinite(lean)
+    # the relative lean's sign is arbitrary: make it gamma's
+    if np.corrcoef(np.interp(gamma.t[gok], lean_t[ok], lean[ok]), g[gok])[0, 1] < 0:
+        lean = -lean
+    max_lag = float(ctx.params.get("lean_max_lag_s", 0.04))
+    try:
+        r = refine_lag(lean_t[ok], lean[ok], gamma.t[gok], g[gok], max_lag_s=max_lag)
+    except Exception as exc:  # too little overlap: keep the switch tie, say why
+        return shifts, {"used": False, "why": str(exc), "source": source}
+    info: dict[str, Any] = {"source": source, "lag_ms": 1e3 * r.lag_s, "sigma_ms": 1e3 * r.sigma_s,
+                            "correlation": r.correlation, "n": r.n_samples}
+    max_sigma = float(ctx.params.get("lean_max_sigma_s", 0.002))
+    if not (r.sigma_s <= max_sigma and abs(r.lag_s) < max_lag and r.correlation > 0.9):
+        return shifts, {**info, "used": False,
+                        "why": f"too uncertain (sigma {1e3 * r.sigma_s:.2f} ms, correlation {r.correlation:.2f})"}
+    # the switch tie: each knock timed to the IMU sample interval (uniform: dt / sqrt(12)), cameras' spread
+    dt = float(np.median(np.diff(lean_t)))
+    n_hits = max(int(switch.get("n", 0)) // max(len(ids), 1), 1)
+    var_switch = dt**2 / 12.0 / n_hits + (1e-3 * float(switch.get("sigma_ms", 0.0) or 0.0)) ** 2
+    w = var_switch / (var_switch + r.sigma_s**2)
+    step = -w * r.lag_s  # gamma(t) ~ lean(t - lag): the cameras' fields are really at t - lag
+    new = {k: (v[0] + step, v[1], v[2]) for k, v in shifts.items()}
+    return new, {**info, "used": True, "weight": w, "correction_ms": 1e3 * step,
+                 "switch_sigma_ms": 1e3 * float(np.sqrt(var_switch))}
 
 
 def _write_refined_sync(ctx: StageContext, shifts: dict[str, Shift]) -> Path:
@@ -423,9 +504,11 @@ register(Stage("interior", interior_stage, code=("trialproc.runner.stages.photo"
                                                  "trialproc.io.calibration_store", "trialproc.io.images"),
                inputs=_calib_files, skip=lambda m: None if m.cameras else "no cameras in this trial",
                manifest_keys=("camera", "calibration_target", "trial")))
-register(Stage("orientation", orientation_stage, needs=("interior", "sync"),
+register(Stage("orientation", orientation_stage, needs=("interior", "sync", "deck_motion", "ingest_imu"),
                code=("trialproc.runner.stages.photo", "trialproc.photogrammetry.bundle",
                      "trialproc.photogrammetry.relative", "trialproc.photogrammetry.stability",
-                     "trialproc.io.orientation_json"), skip=_cams, manifest_keys=("orientation", "camera")))
+                     "trialproc.io.orientation_json", "trialproc.runner.stages.body", "trialproc.sync.clock",
+                     "trialproc.biomech.angles"),
+               skip=_cams, manifest_keys=("orientation", "camera", "subject", "imu")))
 register(Stage("triangulate", triangulate_stage, needs=("interior", "sync", "orientation"),
                code=("trialproc.runner.stages.photo", "trialproc.photogrammetry.triangulate"), skip=_cams))

@@ -31,9 +31,10 @@ def track_from_stream(s: Stream) -> Any:
     """Rebuild a :class:`~trialproc.video.led.LedTrack` from its Parquet stream."""
     from ...video.led import LedTrack
 
+    edge = s.column("edge_intensity") if "edge_intensity" in s.data.columns else None
     return LedTrack(s.t, s.column("parity").astype(np.int8), s.column("x"), s.column("y"), s.column("intensity"),
                     s.column("on") > 0, s.column("flags").astype(np.uint8), tuple(s.meta.get("onsets_s", ())),
-                    tuple(s.meta.get("offsets_s", ())), s.source)
+                    tuple(s.meta.get("offsets_s", ())), s.source, edge, float(s.meta.get("exposure_s", 0.02)))
 
 
 def switch_events_only(track: Any, width: int, height: int, margin_px: float) -> Any:

@@ -1,0 +1,86 @@
+"""Clock accuracy over several synthetic trials: every clock of the run against the truth it was made from.
+
+Not a speed benchmark: the precision of the sync chain depends on the noise
+draw, and one trial (the end-to-end test's) says little about its spread. For
+each seed a 20 s trial with three 640x360 cameras is written with
+trialproc.synth into bench/_work/sync/ (reused when present) and processed;
+the errors of out/sync.json are taken at ten instants over the record:
+
+* camera to camera (cam2, cam3 against cam1),
+* camera to the person IMU (the Xbus clock the switch hits),
+* person IMU to the ship IMU (the trial clock),
+* camera to the trial clock.
+
+Run: ``.venv/bin/python bench/sync_accuracy.py`` (``--seeds 3 5 7 11 13 17``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from trialproc.cli import main as trialproc_main  # noqa: E402
+
+
+def _trial(seed: int, work: Path) -> Path:
+    from trialproc.synth.scene import SynthConfig
+    from trialproc.synth.trial import generate_trial
+    from trialproc.synth.write import write_trial
+
+    out = work / f"seed{seed}"
+    if not (out / "trial.toml").exists():
+        write_trial(generate_trial(SynthConfig(seed=seed, duration_s=20.0, width=640, height=360,
+                                               calibration_views=12)), out)
+    return out
+
+
+def _errors(trial: Path) -> dict[str, np.ndarray]:
+    est = json.loads((trial / "out" / "sync.json").read_text())["clocks"]
+    true = json.loads((trial / "truth" / "clocks.json").read_text())["clocks"]
+    times = np.linspace(1.0, 19.0, 10)
+
+    def err(dev: str) -> np.ndarray:
+        d = (times - true[dev]["offset_s"]) / true[dev]["rate"]
+        return np.asarray(est[dev]["offset_s"] + est[dev]["rate"] * d - times)
+
+    cams = {c: err(c) for c in ("cam1", "cam2", "cam3")}
+    person = err("person")
+    return {
+        "camera-camera": np.concatenate([cams[c] - cams["cam1"] for c in ("cam2", "cam3")]),
+        "camera-person": np.concatenate([v - person for v in cams.values()]),
+        "person-ship": person,
+        "camera-trial": np.concatenate(list(cams.values())),
+    }
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, nargs="+", default=[3, 5, 7, 11, 13, 17])
+    args = ap.parse_args()
+    work = ROOT / "bench" / "_work" / "sync"
+    rows = []
+    for seed in args.seeds:
+        trial = _trial(seed, work)
+        if trialproc_main(["process", str(trial), "--quiet"]) != 0:
+            print(f"seed {seed}: processing failed", file=sys.stderr)
+            return 1
+        e = _errors(trial)
+        rows.append(e)
+        print(f"seed {seed:3d}: " + "  ".join(f"{k} {1e3 * np.sqrt(np.mean(v**2)):5.2f} ms" for k, v in e.items()))
+    print("\nRMS over all seeds (ms):")
+    for k in rows[0]:
+        allv = np.concatenate([r[k] for r in rows])
+        print(f"  {k:14s} {1e3 * np.sqrt(np.mean(allv**2)):5.2f}   worst trial "
+              f"{max(1e3 * np.sqrt(np.mean(r[k] ** 2)) for r in rows):5.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
