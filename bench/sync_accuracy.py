@@ -9,7 +9,11 @@ the errors of out/sync.json are taken at ten instants over the record:
 * camera to camera (cam2, cam3 against cam1),
 * camera to the person IMU (the Xbus clock the switch hits),
 * person IMU to the ship IMU (the trial clock),
-* camera to the trial clock.
+* camera to the trial clock;
+
+and the LED switch instants each camera measured (its device clock mapped by
+the true clock) against the timeline's: the switch LED and the sync LED, on
+and off (the wand and the subject's LED are not switched in view).
 
 Run: ``.venv/bin/python bench/sync_accuracy.py`` (``--seeds 3 5 7 11 13 17``).
 """
@@ -28,6 +32,8 @@ sys.path.insert(0, str(ROOT))
 
 from trialproc.cli import main as trialproc_main  # noqa: E402
 
+DURATION_S = 20.0
+
 
 def _trial(seed: int, work: Path) -> Path:
     from trialproc.synth.scene import SynthConfig
@@ -36,7 +42,7 @@ def _trial(seed: int, work: Path) -> Path:
 
     out = work / f"seed{seed}"
     if not (out / "trial.toml").exists():
-        write_trial(generate_trial(SynthConfig(seed=seed, duration_s=20.0, width=640, height=360,
+        write_trial(generate_trial(SynthConfig(seed=seed, duration_s=DURATION_S, width=640, height=360,
                                                calibration_views=12)), out)
     return out
 
@@ -60,6 +66,25 @@ def _errors(trial: Path) -> dict[str, np.ndarray]:
     }
 
 
+def _led_event_errors(trial: Path) -> np.ndarray:
+    from trialproc.io.streams import read_stream
+    from trialproc.synth.scene import timeline
+
+    true = json.loads((trial / "truth" / "clocks.json").read_text())["clocks"]
+    tl = timeline(DURATION_S)
+    spans = list(tl.switch) + list(tl.sync)
+    out = []
+    for cam in ("cam1", "cam2", "cam3"):
+        s = read_stream(trial / "out" / "streams" / f"led_{cam}_device.parquet")
+        c = true[cam]
+        for key, k in (("onsets_s", 0), ("offsets_s", 1)):
+            got = c["offset_s"] + c["rate"] * np.asarray(s.meta[key], dtype=float)
+            for span in spans:
+                if got.size:
+                    out.append(float(got[np.argmin(np.abs(got - span[k]))] - span[k]))
+    return np.asarray(out)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, nargs="+", default=[3, 5, 7, 11, 13, 17])
@@ -72,6 +97,7 @@ def main() -> int:
             print(f"seed {seed}: processing failed", file=sys.stderr)
             return 1
         e = _errors(trial)
+        e["LED switch instant"] = _led_event_errors(trial)
         rows.append(e)
         print(f"seed {seed:3d}: " + "  ".join(f"{k} {1e3 * np.sqrt(np.mean(v**2)):5.2f} ms" for k, v in e.items()))
     print("\nRMS over all seeds (ms):")

@@ -22,7 +22,7 @@ from ...manifest import Manifest
 from ...types import Stream
 from ..core import Stage, StageContext, StageOutput, register
 
-__all__ = ["angles_stage", "posture_stage", "mii_stage", "subject_led_segment", "measured_lean"]
+__all__ = ["angles_stage", "posture_stage", "mii_stage", "subject_led_segment"]
 
 Array = NDArray[np.float64]
 
@@ -54,17 +54,16 @@ def subject_led_segment(points: Stream, ankle_m: Array, *, max_gap_s: float = 0.
     return best
 
 
-def measured_lean(ctx: StageContext) -> tuple[Stream | None, Stream]:
-    """alpha from the person's MTx (None without one) and phi from the deck motion, on the trial clock.
-
-    Needs the ``deck_motion`` and ``sync`` stages upstream; shared by the
-    angles stage and the orientation stage's fine camera-to-IMU tie.
-    """
-    from ...biomech import alpha_from_imu, phi_from_ship_attitude
-    from ...io.streams import read_stream
+def angles_stage(ctx: StageContext) -> StageOutput:
+    """gamma from video, alpha from the MTx, phi from the deck; the alpha = gamma + phi residual."""
+    from ...biomech import alpha_from_imu, check_alpha_gamma_phi, gamma_from_led, phi_from_ship_attitude
+    from ...biomech.angles import check_inverted_pendulum
+    from ...io.streams import read_stream, write_stream
 
     m = ctx.manifest
     facing = m.subject.facing
+    out = StageOutput()
+    summary: dict[str, Any] = {"facing": facing}
     deck = read_stream(ctx.upstream["deck_motion"].files["ship_at_subject_unfiltered"])
     person = m.imu("person") if any(i.id == "person" for i in m.imus) else None
     alpha = None
@@ -76,26 +75,12 @@ def measured_lean(ctx: StageContext) -> tuple[Stream | None, Stream]:
         R = R_enu_from_global(str(p.meta.get("global_frame", "ENU")))
         yaw = np.interp(p.t, deck.t, np.unwrap(deck.column("yaw"))) - np.arctan2(R[1, 0], R[0, 0])
         alpha = alpha_from_imu(p, facing=facing, R_body_from_sensor=np.asarray(person.R_ship_from_sensor),
-                               ship_yaw=yaw).replace(source="angles:alpha")
+                               ship_yaw=yaw)
+        out.files["alpha_measured"] = write_stream(alpha.replace(source="angles:alpha"),
+                                                   m.out_dir / "streams" / "alpha_measured.parquet")
     phi = Stream.from_arrays(deck.t, {"phi": phi_from_ship_attitude(deck.column("roll"), deck.column("pitch"),
                                                                     facing=facing)}, {"phi": "rad"},
                              frame=f"sway:{facing}", source="angles:phi")
-    return alpha, phi
-
-
-def angles_stage(ctx: StageContext) -> StageOutput:
-    """gamma from video, alpha from the MTx, phi from the deck; the alpha = gamma + phi residual."""
-    from ...biomech import check_alpha_gamma_phi, gamma_from_led
-    from ...biomech.angles import check_inverted_pendulum
-    from ...io.streams import read_stream, write_stream
-
-    m = ctx.manifest
-    facing = m.subject.facing
-    out = StageOutput()
-    summary: dict[str, Any] = {"facing": facing}
-    alpha, phi = measured_lean(ctx)
-    if alpha is not None:
-        out.files["alpha_measured"] = write_stream(alpha, m.out_dir / "streams" / "alpha_measured.parquet")
     out.files["phi"] = write_stream(phi, m.out_dir / "streams" / "phi.parquet")
     if "triangulate" in ctx.upstream and ctx.upstream["triangulate"].status != "skipped":
         pts = read_stream(ctx.upstream["triangulate"].files["points3d_led"])

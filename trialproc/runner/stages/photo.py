@@ -372,39 +372,36 @@ def _lean_tie(ctx: StageContext, tracks: dict[str, Any], shifts: dict[str, Shift
 
     The switch knocks tie the cameras to the person IMU's clock only to its
     sample interval (+-5 ms at 100 Hz). Where the subject wears the LED, the
-    cameras measure gamma, and so do the IMUs: the person's MTx relative to a
-    second MTx fixed to the deck on the same Xbus Master
+    cameras measure gamma, and so does the Xbus: the person's MTx relative to
+    a second MTx fixed to the deck on the same Xbus Master
     (:func:`~trialproc.biomech.angles.lean_from_deck_sensor`, one clock, the
-    one the switch hits), else alpha - phi with phi from the ship IMU (thesis
-    5.5.3; then the person-to-ship tie enters too). The least-squares delay
-    between the two (:func:`~trialproc.sync.clock.refine_lag`, within
-    ``+-lean_max_lag_s``) is combined with the switch tie by inverse variance
-    and moves all cameras together (they already agree with each other).
+    one the switch hits). The least-squares delay between the two
+    (:func:`~trialproc.sync.clock.refine_lag`, within ``+-lean_max_lag_s``) is
+    combined with the switch tie by inverse variance and moves all cameras
+    together (they already agree with each other). Without a deck MTx the
+    switch tie stands: alpha - phi (ship IMU) would bring in the
+    person-to-ship error, amplified, since gamma is the small difference of
+    two large angles.
     """
     from ...biomech import gamma_from_led, lean_from_deck_sensor
+    from ...errors import ParameterError, SyncError
     from ...io.streams import read_stream
     from ...photogrammetry.triangulate import triangulate
     from ...sync.clock import refine_lag
     from ...types import Stream
-    from .body import measured_lean, subject_led_segment
+    from .body import subject_led_segment
 
     m = ctx.manifest
     if not any(i.id == "person" for i in m.imus):
         return shifts, {"used": False, "why": "no person IMU"}
     ingest = ctx.upstream["ingest_imu"].files if "ingest_imu" in ctx.upstream else {}
     partners = sorted(k for k in ingest if k.startswith("imu_person__"))
-    if partners:
-        c = ctx.upstream["sync"].summary["clocks"]["person"]
-        lean_dev = lean_from_deck_sensor(read_stream(ingest["imu_person"]), read_stream(ingest[partners[0]]))
-        lean_t, lean = c["offset_s"] + c["rate"] * lean_dev.t, lean_dev.column("lean")
-        source = f"person MTx relative to deck MTx {partners[0].removeprefix('imu_person__')}"
-    elif "deck_motion" in ctx.upstream and ctx.upstream["deck_motion"].status != "skipped":
-        alpha, phi = measured_lean(ctx)
-        assert alpha is not None
-        lean_t, lean = alpha.t, alpha.column("alpha") - np.interp(alpha.t, phi.t, phi.column("phi"))
-        source = "alpha (person MTx) - phi (ship IMU)"
-    else:
-        return shifts, {"used": False, "why": "no deck MTx on the Xbus and no ship IMU"}
+    if not partners:
+        return shifts, {"used": False, "why": "no second (deck) MTx in the person IMU's log"}
+    c = ctx.upstream["sync"].summary["clocks"]["person"]
+    lean_dev = lean_from_deck_sensor(read_stream(ingest["imu_person"]), read_stream(ingest[partners[0]]))
+    lean_t, lean = c["offset_s"] + c["rate"] * lean_dev.t, lean_dev.column("lean")
+    source = f"person MTx relative to deck MTx {partners[0].removeprefix('imu_person__')}"
     ids = list(tracks)
     t, uv = common_instants(tracks, ids[0], shifts_s=shifts)
     keep = np.isfinite(uv[..., 0]).sum(0) >= 2
@@ -426,7 +423,7 @@ def _lean_tie(ctx: StageContext, tracks: dict[str, Any], shifts: dict[str, Shift
     max_lag = float(ctx.params.get("lean_max_lag_s", 0.04))
     try:
         r = refine_lag(lean_t[ok], lean[ok], gamma.t[gok], g[gok], max_lag_s=max_lag)
-    except Exception as exc:  # too little overlap: keep the switch tie, say why
+    except (SyncError, ParameterError) as exc:  # too little overlap: keep the switch tie, say why
         return shifts, {"used": False, "why": str(exc), "source": source}
     info: dict[str, Any] = {"source": source, "lag_ms": 1e3 * r.lag_s, "sigma_ms": 1e3 * r.sigma_s,
                             "correlation": r.correlation, "n": r.n_samples}
@@ -504,7 +501,7 @@ register(Stage("interior", interior_stage, code=("trialproc.runner.stages.photo"
                                                  "trialproc.io.calibration_store", "trialproc.io.images"),
                inputs=_calib_files, skip=lambda m: None if m.cameras else "no cameras in this trial",
                manifest_keys=("camera", "calibration_target", "trial")))
-register(Stage("orientation", orientation_stage, needs=("interior", "sync", "deck_motion", "ingest_imu"),
+register(Stage("orientation", orientation_stage, needs=("interior", "sync", "ingest_imu"),
                code=("trialproc.runner.stages.photo", "trialproc.photogrammetry.bundle",
                      "trialproc.photogrammetry.relative", "trialproc.photogrammetry.stability",
                      "trialproc.io.orientation_json", "trialproc.runner.stages.body", "trialproc.sync.clock",
