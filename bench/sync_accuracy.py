@@ -2,7 +2,7 @@
 
 Not a speed benchmark: the precision of the sync chain depends on the noise
 draw, and one trial (the end-to-end test's) says little about its spread. For
-each seed a 20 s trial with three 640x360 cameras is written with
+each seed a trial (20 s, ``--duration``) with three 640x360 cameras is written with
 trialproc.synth into bench/_work/sync/ (reused when present) and processed;
 the errors of out/sync.json are taken at ten instants over the record:
 
@@ -15,7 +15,7 @@ and the LED switch instants each camera measured (its device clock mapped by
 the true clock) against the timeline's: the switch LED and the sync LED, on
 and off (the wand and the subject's LED are not switched in view).
 
-Run: ``.venv/bin/python bench/sync_accuracy.py`` (``--seeds 3 5 7 11 13 17``).
+Run: ``.venv/bin/python bench/sync_accuracy.py`` (``--seeds 3 5 7 11 13 17 --duration 20``).
 """
 
 from __future__ import annotations
@@ -32,25 +32,23 @@ sys.path.insert(0, str(ROOT))
 
 from trialproc.cli import main as trialproc_main  # noqa: E402
 
-DURATION_S = 20.0
 
-
-def _trial(seed: int, work: Path) -> Path:
+def _trial(seed: int, work: Path, duration_s: float) -> Path:
     from trialproc.synth.scene import SynthConfig
     from trialproc.synth.trial import generate_trial
     from trialproc.synth.write import write_trial
 
-    out = work / f"seed{seed}"
+    out = work / (f"seed{seed}" if duration_s == 20.0 else f"seed{seed}_{duration_s:g}s")
     if not (out / "trial.toml").exists():
-        write_trial(generate_trial(SynthConfig(seed=seed, duration_s=DURATION_S, width=640, height=360,
+        write_trial(generate_trial(SynthConfig(seed=seed, duration_s=duration_s, width=640, height=360,
                                                calibration_views=12)), out)
     return out
 
 
-def _errors(trial: Path) -> dict[str, np.ndarray]:
+def _errors(trial: Path, duration_s: float) -> dict[str, np.ndarray]:
     est = json.loads((trial / "out" / "sync.json").read_text())["clocks"]
     true = json.loads((trial / "truth" / "clocks.json").read_text())["clocks"]
-    times = np.linspace(1.0, 19.0, 10)
+    times = np.linspace(1.0, duration_s - 1.0, 10)
 
     def err(dev: str) -> np.ndarray:
         d = (times - true[dev]["offset_s"]) / true[dev]["rate"]
@@ -66,12 +64,12 @@ def _errors(trial: Path) -> dict[str, np.ndarray]:
     }
 
 
-def _led_event_errors(trial: Path) -> np.ndarray:
+def _led_event_errors(trial: Path, duration_s: float) -> np.ndarray:
     from trialproc.io.streams import read_stream
     from trialproc.synth.scene import timeline
 
     true = json.loads((trial / "truth" / "clocks.json").read_text())["clocks"]
-    tl = timeline(DURATION_S)
+    tl = timeline(duration_s)
     spans = list(tl.switch) + list(tl.sync)
     out = []
     for cam in ("cam1", "cam2", "cam3"):
@@ -88,16 +86,17 @@ def _led_event_errors(trial: Path) -> np.ndarray:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, nargs="+", default=[3, 5, 7, 11, 13, 17])
+    ap.add_argument("--duration", type=float, default=20.0, help="seconds per trial")
     args = ap.parse_args()
     work = ROOT / "bench" / "_work" / "sync"
     rows = []
     for seed in args.seeds:
-        trial = _trial(seed, work)
+        trial = _trial(seed, work, args.duration)
         if trialproc_main(["process", str(trial), "--quiet"]) != 0:
             print(f"seed {seed}: processing failed", file=sys.stderr)
             return 1
-        e = _errors(trial)
-        e["LED switch instant"] = _led_event_errors(trial)
+        e = _errors(trial, args.duration)
+        e["LED switch instant"] = _led_event_errors(trial, args.duration)
         rows.append(e)
         print(f"seed {seed:3d}: " + "  ".join(f"{k} {1e3 * np.sqrt(np.mean(v**2)):5.2f} ms" for k, v in e.items()))
     print("\nRMS over all seeds (ms):")

@@ -155,6 +155,25 @@ def test_refined_lag_between_unaligned_noisy_records_is_unbiased(lag) -> None:
     assert np.abs(errs_a).max() < 5 * np.mean(sigmas) < 1e-3  # a tenth of a 100-Hz sample at worst
 
 
+def test_refined_lag_of_a_vector_beats_its_magnitude() -> None:
+    """Three rate components with one lag: the vector fit is tighter than the magnitude's, both near the truth."""
+    t = np.arange(0, 60, 0.01)
+    lag = 0.0047
+    errs_v, errs_m, sig_v = [], [], []
+    for seed in range(10):
+        g = np.random.default_rng(seed)
+        a = ship_rate(t) + g.normal(0, 2e-3, (t.size, 3))
+        b = ship_rate(t - lag) + g.normal(0, 2e-3, (t.size, 3))
+        rv = refine_lag(t, a, t, b, max_lag_s=0.02)
+        rm = refine_lag(t, np.linalg.norm(a, axis=1), t, np.linalg.norm(b, axis=1), max_lag_s=0.02)
+        errs_v.append(rv.lag_s - lag)
+        errs_m.append(rm.lag_s - lag)
+        sig_v.append(rv.sigma_s)
+        assert rv.sigma_s < rm.sigma_s
+    assert np.sqrt(np.mean(np.square(errs_v))) < np.sqrt(np.mean(np.square(errs_m)))
+    assert np.all(np.abs(errs_v) < 5 * np.array(sig_v))  # the sigma leaves out the noise of a (docstring)
+
+
 def test_refined_lag_bad_input() -> None:
     t = np.arange(0, 10, 0.01)
     with pytest.raises(ParameterError, match="t_a: needs four or more strictly increasing times"):
@@ -163,16 +182,23 @@ def test_refined_lag_bad_input() -> None:
         refine_lag(t, np.sin(t), t + 100, np.sin(t), max_lag_s=0.01)
     with pytest.raises(ParameterError, match="max_lag_s"):
         refine_lag(t, np.sin(t), t, np.sin(t), max_lag_s=0.0)
+    with pytest.raises(ParameterError, match="y_a, y_b: must have one row per time and the same columns"):
+        refine_lag(t, np.c_[t, t], t, np.sin(t), max_lag_s=0.01)
 
 
-def test_person_imu_clock_from_the_ship_motion(rng) -> None:
+@pytest.mark.parametrize("mount_deg", [(0, 0, 0), (10, -80, 135)])
+def test_person_imu_clock_from_the_ship_motion(rng, mount_deg) -> None:
+    """The second MTx sits on the deck in any orientation: its rates are the ship's, turned."""
+    from scipy.spatial.transform import Rotation
+
     t_ship = np.arange(0, 600, 0.01)
     ship = _imu(
         t_ship, np.tile([0, 0, 9.81], (t_ship.size, 1)), ship_rate(t_ship) + rng.normal(0, 1e-3, (t_ship.size, 3))
     )
     offset, rate = 4.321, 1 + 20e-6  # trial = offset + rate * person
     t_person = np.arange(0, 590, 0.01)
-    g = ship_rate(offset + rate * t_person) + rng.normal(0, 2e-3, (t_person.size, 3))
+    R = Rotation.from_euler("xyz", mount_deg, degrees=True).as_matrix()
+    g = ship_rate(offset + rate * t_person) @ R.T + rng.normal(0, 2e-3, (t_person.size, 3))
     person = _imu(t_person, np.tile([0, 0, 9.81], (t_person.size, 1)), g)
     m = fit_clock_by_correlation(ship, person, max_lag_s=2.0, approx_offset_s=4.0, n_windows=3)
     # the correlation peak, then least squares around it: well within a tenth of a 100-Hz sample

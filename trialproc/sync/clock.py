@@ -326,9 +326,13 @@ def refine_lag(
     max_lag_s: float,
     around_s: float = 0.0,
     step_s: float = 0.0005,
-    lowpass_frac: float = 0.125,
+    lowpass_frac: float = 0.05,
 ) -> LagResult:
     """Small delay of b behind a by least squares: ``y_b(t) ~ y_a(t - lag) + c0 + c1 (t - t_mid)``.
+
+    ``y_a`` and ``y_b`` are one signal (shape (n,)) or several measured
+    together (shape (n, m), e.g. the three components of an angular rate
+    in one frame: one lag, a bias and a drift per component).
 
     For two measurements of one signal whose clocks already agree to a field
     or so (e.g. a lean angle from video and from an IMU): ``a`` is
@@ -342,10 +346,13 @@ def refine_lag(
     correlated).
 
     ``a`` is first low-passed without phase (Butterworth, forward and back)
-    at ``lowpass_frac`` times its sampling rate: a spline through noisy
-    samples has less noise between them than at them, which pulls an
-    unfiltered fit towards lags that put ``t_b`` between the samples of
-    ``a`` (by a good part of a sample); 0 turns it off.
+    at ``lowpass_frac`` times its sampling rate (5 Hz at 100 Hz: ship motion
+    and body sway lie below 2 Hz): a spline through noisy samples has less
+    noise between them than at them, which pulls an unfiltered fit towards
+    lags that put ``t_b`` between the samples of ``a`` (by a good part of a
+    sample), and the noise left in ``a`` also moves the lag, which the sigma
+    does not count (with equal noise on both sides the scatter is about 1.5x
+    the sigma); 0 turns it off.
 
     Returns
     -------
@@ -358,6 +365,9 @@ def refine_lag(
     tb, yb = check_finite("t_b", t_b), check_finite("y_b", y_b)
     check_positive("max_lag_s", max_lag_s)
     check_positive("step_s", step_s)
+    if ya.shape[0] != ta.size or yb.shape[0] != tb.size or ya.shape[1:] != yb.shape[1:]:
+        raise ParameterError("y_a, y_b", f"must have one row per time and the same columns, got {ya.shape} at "
+                             f"{ta.size} times and {yb.shape} at {tb.size} times")
     if ta.size < 4 or np.any(np.diff(ta) <= 0):
         raise ParameterError("t_a", "needs four or more strictly increasing times")
     sel = (tb - around_s - max_lag_s >= ta[0]) & (tb - around_s + max_lag_s <= ta[-1])
@@ -368,7 +378,7 @@ def refine_lag(
         from scipy.signal import butter, sosfiltfilt
 
         fs = 1.0 / float(np.median(np.diff(ta)))
-        ya = sosfiltfilt(butter(4, min(lowpass_frac, 0.45) * fs, fs=fs, output="sos"), ya)
+        ya = sosfiltfilt(butter(4, min(lowpass_frac, 0.45) * fs, fs=fs, output="sos"), ya, axis=0)
     spline = CubicSpline(ta, ya)
     tm = 0.5 * (tb[0] + tb[-1])
     X = np.stack([np.ones_like(tb), tb - tm], axis=1)
@@ -380,7 +390,7 @@ def refine_lag(
 
     def sse(lag: float) -> float:
         r = detrend(yb - spline(tb - lag))
-        return float(r @ r)
+        return float(np.sum(r * r))
 
     lags = around_s + np.arange(-max_lag_s, max_lag_s + 0.5 * step_s, step_s)
     cost = np.array([sse(float(L)) for L in lags])
@@ -397,13 +407,37 @@ def refine_lag(
     fit = spline(tb - lag)
     r = detrend(yb - fit)
     n = int(tb.size)
-    s2 = float(r @ r) / max(n - 3, 1)
+    s2 = float(np.sum(r * r)) / max(r.size - 3, 1)
     slope = detrend(spline(tb - lag, 1))
-    g = float(slope @ slope)
+    g = float(np.sum(slope * slope))
     sigma = float(np.sqrt(s2 / g)) if g > 0 else float("inf")
-    fc, bc = detrend(fit), detrend(yb)
+    fc, bc = detrend(fit).ravel(), detrend(yb).ravel()
     den = float(np.sqrt((fc @ fc) * (bc @ bc)))
     return LagResult(lag, sigma, float(fc @ bc / den) if den > 0 else 0.0, n)
+
+
+def _refine_window(coarse: LagResult, ta: NDArray[np.float64], va: NDArray[np.float64], tb: NDArray[np.float64],
+                   vb: NDArray[np.float64]) -> LagResult:
+    """Least-squares lag around a correlation peak, on the vectors when the two sensors are mounted rigidly.
+
+    The parabola through a correlation peak is biased by a fraction of a
+    sample, and a magnitude throws away the direction (and is noisy near
+    zero). The reference vectors are turned into the device's frame by the
+    rotation that fits them best at the coarse lag (Kabsch); the three
+    components then give the lag (:func:`refine_lag`). A sensor that turns
+    against the other (the MTx on a swaying person) fits worse that way than
+    by the magnitudes; the estimate with the smaller sigma is kept.
+    """
+    dt = float(np.median(np.diff(tb)))
+    kw = {"max_lag_s": 2 * dt, "around_s": coarse.lag_s, "step_s": dt / 20}
+    a_at_b = np.stack([np.interp(tb - coarse.lag_s, ta, va[:, k]) for k in range(va.shape[1])], axis=1)
+    U, _, Vt = np.linalg.svd(a_at_b.T @ vb)
+    D = np.diag([1.0] * (va.shape[1] - 1) + [float(np.sign(np.linalg.det(Vt.T @ U.T)))])
+    R = Vt.T @ D @ U.T  # vb ~ R va
+    found = [refine_lag(ta, np.linalg.norm(va, axis=1), tb, np.linalg.norm(vb, axis=1), **kw),
+             refine_lag(ta, va @ R.T, tb, vb, **kw)]
+    good = [f for f in found if abs(f.lag_s - coarse.lag_s) < 2 * dt]
+    return min(good, key=lambda f: f.sigma_s) if good else coarse
 
 
 def fit_clock_by_correlation(
@@ -418,14 +452,17 @@ def fit_clock_by_correlation(
     """Device -> reference clock from the magnitude of a vector both sense (ship angular rate).
 
     The device record is cut into ``n_windows`` windows; each window's lag
-    against the reference is one event ``(t_device_mid, t_device_mid + lag)``,
+    (the correlation peak of the magnitudes, then least squares around it,
+    :func:`_refine_window`) against the reference is one event
+    ``(t_device_mid, t_device_mid + lag)``,
     and :func:`fit_clock_map` turns them into offset and rate (one window: rate 1).
     ``approx_offset_s`` shifts the search when the clocks differ by more than ``max_lag_s``.
     """
     if n_windows < 1:
         raise ParameterError("n_windows", f"must be >= 1, got {n_windows}")
-    ya = np.sqrt(sum(reference.column(c) ** 2 for c in columns))
-    yb = np.sqrt(sum(device.column(c) ** 2 for c in columns))
+    va = np.stack([reference.column(c) for c in columns], axis=1)
+    vb = np.stack([device.column(c) for c in columns], axis=1)
+    ya, yb = np.linalg.norm(va, axis=1), np.linalg.norm(vb, axis=1)
     ta, tb = reference.t, device.t + approx_offset_s
     edges = np.linspace(tb[0], tb[-1], n_windows + 1)
     dev_t, ref_t, sig = [], [], []
@@ -435,11 +472,7 @@ def fit_clock_by_correlation(
             continue
         # b = device record shifted onto the reference clock; b(t) ~ a(t - lag) means reference = shifted + (-lag)
         r = estimate_lag(ta, ya, tb[sel], yb[sel], max_lag_s=max_lag_s)
-        # the correlation peak's parabola is biased by a fraction of a sample: least squares around it
-        dt = float(np.median(np.diff(tb[sel])))
-        fine = refine_lag(ta, ya, tb[sel], yb[sel], max_lag_s=2 * dt, around_s=r.lag_s, step_s=dt / 20)
-        if abs(fine.lag_s - r.lag_s) < 2 * dt:
-            r = fine
+        r = _refine_window(r, ta, va, tb[sel], vb[sel])
         mid = 0.5 * (lo + hi)
         dev_t.append(mid - approx_offset_s)
         ref_t.append(mid - r.lag_s)
