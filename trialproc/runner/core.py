@@ -1,8 +1,11 @@
 """The stage runner: runs a pipeline on a trial, caching each stage under ``out/``.
 
-A stage's cache key is the hash of (its name, the hash of its code, its
-parameters, the hashes of the input files it reads, and the keys of the stages
-it needs). A stage whose key matches the record in ``out/cache/<stage>.json``
+A stage's cache key is the hash of its name, its code (the source of every
+``trialproc`` module its module imports, directly or not: :func:`module_closure`),
+its parameters, the content of the input files it reads and of the files its
+upstream stages produced. The manifest sections it read during its last run
+(recorded, not declared: :class:`RecordingManifest`) must also hold the same
+values. A stage whose key matches the record in ``out/cache/<stage>.json``
 and whose output files are intact is not run again. Every output is written
 atomically; a stage that fails leaves the outputs of earlier stages and its
 own previous outputs intact, and the error says how to resume.
@@ -10,13 +13,15 @@ own previous outputs intact, and the error says how to resume.
 
 from __future__ import annotations
 
+import functools
 import json
 import logging
 import platform
 import sys
 import time
-from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Callable, Iterable, Mapping, Sequence
+import dataclasses
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -25,97 +30,15 @@ from ..errors import ManifestError, ProcessingError, TrialprocError
 from ..io.atomic import write_json_atomic
 from ..manifest import Manifest
 from ..progress import ProgressFn
-from .hashing import hash_json, hash_modules, sha256_file
+from .hashing import hash_json, hash_modules, module_closure, sha256_file
 from .pipeline import Pipeline
+from .stage import Stage, StageContext, StageOutput, StageRecord, parse_params, params_to_dict, serial_map
+from .table import STAGES
 
-__all__ = ["Stage", "StageContext", "StageOutput", "StageRecord", "RunReport", "register", "STAGES", "run_pipeline",
-           "serial_map"]
+__all__ = ["Stage", "StageContext", "StageOutput", "StageRecord", "RunReport", "STAGES", "run_pipeline",
+           "serial_map", "RecordingManifest", "manifest_values"]
 
 log = logging.getLogger(__name__)
-
-
-@dataclass
-class StageOutput:
-    """What a stage returns: the files it wrote (logical name -> path) and its key figures."""
-
-    files: dict[str, Path] = field(default_factory=dict)
-    summary: dict[str, Any] = field(default_factory=dict)
-
-
-@dataclass(frozen=True)
-class StageRecord:
-    """A finished (or cached) stage as later stages see it."""
-
-    name: str
-    key: str
-    files: Mapping[str, Path]
-    summary: Mapping[str, Any]
-    status: str  # "ran" | "cached" | "skipped"
-    seconds: float = 0.0
-    reason: str = ""
-
-
-def serial_map(fn: Callable[..., Any], items: Sequence[Any]) -> list[Any]:
-    """The default :attr:`StageContext.map`: one item after the other, in this process."""
-    return [fn(x) for x in items]
-
-
-@dataclass
-class StageContext:
-    """Everything a stage may use.
-
-    ``map(fn, items) -> list`` runs independent pieces of a stage (one camera's
-    video each) and returns their results in order; the caller chooses where
-    they run (this process, local processes, Dask workers). ``fn`` and the
-    items must be picklable: module-level functions and plain data.
-    """
-
-    manifest: Manifest
-    params: dict[str, Any]
-    upstream: Mapping[str, StageRecord]
-    progress: ProgressFn | None = None
-    map: Callable[[Callable[..., Any], Sequence[Any]], list[Any]] = serial_map
-
-    @property
-    def out_dir(self) -> Path:
-        return self.manifest.out_dir
-
-    def file(self, stage: str, name: str) -> Path:
-        """A file written by an upstream stage."""
-        rec = self.upstream.get(stage)
-        if rec is None or name not in rec.files:
-            raise ProcessingError(f"stage needs {stage}:{name}, which was not produced")
-        return rec.files[name]
-
-
-@dataclass(frozen=True)
-class Stage:
-    """One step of a pipeline.
-
-    ``needs`` names the stages whose outputs it reads; ``("*",)`` means every
-    stage before it in the pipeline (the report, the MCAP export).
-    ``inputs(manifest)`` lists the input files it reads (hashed into the key);
-    ``skip(manifest)`` returns a reason when the trial has nothing for it (e.g.
-    no cameras), else ``None``.
-    """
-
-    name: str
-    run: Callable[[StageContext], StageOutput]
-    needs: tuple[str, ...] = ()
-    code: tuple[str, ...] = ()
-    inputs: Callable[[Manifest], Sequence[Path]] = lambda m: ()
-    skip: Callable[[Manifest], str | None] = lambda m: None
-    manifest_keys: tuple[str, ...] = ()  # top-level manifest sections the stage depends on
-
-
-#: registry of every stage by name
-STAGES: dict[str, Stage] = {}
-
-
-def register(stage: Stage) -> Stage:
-    """Add a stage to the registry (module import time)."""
-    STAGES[stage.name] = stage
-    return stage
 
 
 @dataclass
@@ -140,24 +63,87 @@ class RunReport:
         ]
 
 
-def _stage_key(stage: Stage, manifest: Manifest, params: Mapping[str, Any], upstream: Mapping[str, StageRecord]) -> str:
+#: Manifest attributes that locate the trial rather than describe it: never part of a cache key
+_LOCATION = frozenset({"path", "root", "out_dir"})
+
+
+class RecordingManifest:
+    """A read-only view of a :class:`~trialproc.manifest.Manifest` that notes which sections are read.
+
+    Attribute reads go to the manifest; methods and properties run with this
+    view as ``self``, so what they read is noted too. :attr:`read` is the set
+    of top-level fields touched (``subject``, ``imus``, ``raw`` ...), the
+    trial's location excepted.
+    """
+
+    __slots__ = ("_manifest", "read")
+
+    def __init__(self, manifest: Manifest) -> None:
+        object.__setattr__(self, "_manifest", manifest)
+        object.__setattr__(self, "read", set())
+
+    def __getattr__(self, name: str) -> Any:
+        real = object.__getattribute__(self, "_manifest")
+        attr = getattr(type(real), name, None)
+        if isinstance(attr, property) and attr.fget is not None:
+            return attr.fget(self)
+        if callable(attr) and name not in {f.name for f in dataclasses.fields(real)}:
+            return attr.__get__(self)
+        if name not in _LOCATION:
+            self.read.add(name)
+        return getattr(real, name)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        raise AttributeError("the manifest is read-only")
+
+    def __reduce__(self) -> Any:  # a worker process gets the manifest itself
+        return (_identity, (object.__getattribute__(self, "_manifest"),))
+
+
+def _identity(x: Any) -> Any:
+    return x
+
+
+def _plain(obj: Any, root: Path) -> Any:
+    """Manifest values as JSON-able data; paths inside the trial relative to it (a moved trial keeps its cache)."""
+    if isinstance(obj, Path):
+        return str(obj.relative_to(root)) if obj.is_relative_to(root) else str(obj)
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {f.name: _plain(getattr(obj, f.name), root) for f in dataclasses.fields(obj)}
+    if isinstance(obj, Mapping):
+        return {str(k): _plain(v, root) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_plain(v, root) for v in obj]
+    return obj
+
+
+def manifest_values(manifest: Manifest, names: Iterable[str]) -> dict[str, str]:
+    """The hash of each named manifest field's value."""
+    return {n: hash_json(_plain(getattr(manifest, n, None), manifest.root)) for n in sorted(names)}
+
+
+@functools.cache
+def _code_hash(stage: Stage) -> str:
+    mod = stage.run.__module__
+    return hash_modules((*module_closure(mod), *module_closure("trialproc.runner.stage")))
+
+
+def _stage_key(stage: Stage, manifest: Manifest, params: Any, upstream: Mapping[str, StageRecord]) -> str:
     files = {str(p.relative_to(manifest.root) if p.is_relative_to(manifest.root) else p): sha256_file(p)
              for p in stage.inputs(manifest)}
-    mani = {k: manifest.raw.get(k) for k in stage.manifest_keys}
     return hash_json({
         "stage": stage.name,
         "version": __version__,
-        "code": hash_modules(("trialproc.runner.core", *stage.code)),
-        "params": params,
+        "code": _code_hash(stage),
+        "params": params_to_dict(params),
         "files": files,
-        "manifest": mani,
         # content of what the upstream stages produced, so an identical redo upstream costs nothing here
         "upstream": {n: {f: sha256_file(p) for f, p in sorted(upstream[n].files.items())}
                      for n in (list(upstream) if "*" in stage.needs else stage.needs) if n in upstream},
     })
 
 
-def _cached(path: Path, key: str) -> StageRecord | None:
+def _cached(path: Path, key: str, manifest: Manifest) -> StageRecord | None:
     if not path.exists():
         return None
     try:
@@ -165,6 +151,9 @@ def _cached(path: Path, key: str) -> StageRecord | None:
     except (OSError, json.JSONDecodeError):
         return None
     if rec.get("key") != key:
+        return None
+    reads = rec.get("manifest")
+    if not isinstance(reads, dict) or manifest_values(manifest, reads) != reads:
         return None
     files: dict[str, Path] = {}
     for name, info in rec.get("files", {}).items():
@@ -185,26 +174,32 @@ def run_pipeline(
     progress: ProgressFn | None = None,
     announce: Callable[[str], None] | None = None,
     map_fn: Callable[[Callable[..., Any], Sequence[Any]], list[Any]] = serial_map,
+    table: Mapping[str, Stage] = STAGES,
 ) -> RunReport:
     """Run ``pipeline`` on a trial; returns what ran, what was cached, what was skipped.
 
-    ``map_fn`` runs the independent pieces inside a stage (see :class:`StageContext`).
+    ``map_fn`` runs the independent pieces inside a stage (see :class:`StageContext`);
+    ``table`` is where stage names are looked up (:data:`trialproc.runner.table.STAGES`).
     """
-    from . import stages as _stages  # noqa: F401  (registers the stages)
-
     for name in pipeline.stages:
-        if name not in STAGES:
-            raise ManifestError("pipeline.stages", f"known stage names ({', '.join(sorted(STAGES))})", name)
+        if name not in table:
+            raise ManifestError("pipeline.stages", f"known stage names ({', '.join(sorted(table))})", name)
     for flag, val in (("--from", from_stage), ("--only", only)):
         if val is not None and val not in pipeline.stages:
             raise ManifestError(flag, f"a stage of {pipeline.name} ({', '.join(pipeline.stages)})", val)
+    for name in pipeline.params:
+        if name not in pipeline.stages:
+            raise ManifestError(f"params.{name}", f"a stage of {pipeline.name} ({', '.join(pipeline.stages)})",
+                                name, pipeline.path)
+    typed = {name: parse_params(table[name].params, pipeline.params.get(name), where=pipeline.path,
+                                prefix=f"params.{name}") for name in pipeline.stages}
     forced_from = pipeline.stages.index(from_stage) if from_stage else None
     out = manifest.out_dir
     (out / "cache").mkdir(parents=True, exist_ok=True)
     records: dict[str, StageRecord] = {}
     for i, name in enumerate(pipeline.stages):
-        stage = STAGES[name]
-        params = pipeline.stage_params(name)
+        stage = table[name]
+        params = typed[name]
         key = _stage_key(stage, manifest, params, records)
         cache_file = out / "cache" / f"{name}.json"
         reason = stage.skip(manifest)
@@ -212,7 +207,7 @@ def run_pipeline(
             records[name] = StageRecord(name, key, {}, {}, "skipped", 0.0, reason)
             continue
         must_run = force or (forced_from is not None and i >= forced_from) or only == name
-        hit = None if must_run else _cached(cache_file, key)
+        hit = None if must_run else _cached(cache_file, key, manifest)
         if hit is not None or (only is not None and only != name):
             if hit is None:
                 hit = _cached_any(cache_file, name)
@@ -224,7 +219,8 @@ def run_pipeline(
             announce(f"stage {name} ...")
         t0 = time.perf_counter()
         try:
-            res = stage.run(StageContext(manifest, params, dict(records), progress, map_fn))
+            view = RecordingManifest(manifest)
+            res = stage.run(StageContext(view, params, dict(records), progress, map_fn))  # type: ignore[arg-type]
         except TrialprocError as err:
             err.args = (f"stage {name} failed: {err}; earlier outputs are intact, resume with "
                         f"'trialproc process {manifest.root} --from {name}'",)
@@ -236,6 +232,7 @@ def run_pipeline(
             "stage": name,
             "key": key,
             "summary": res.summary,
+            "manifest": manifest_values(manifest, view.read),
             "files": {n: {"path": str(p.relative_to(out)), "sha256": sha256_file(p)} for n, p in res.files.items()},
         })
         records[name] = rec
@@ -288,7 +285,9 @@ def _write_trial_records(manifest: Manifest, pipeline: Pipeline, report: RunRepo
         "python": sys.version.split()[0],
         "platform": platform.platform(terse=True),
         "packages": _package_versions(),
-        "pipeline": {"name": pipeline.name, "stages": list(pipeline.stages), "params": dict(pipeline.params)},
+        "pipeline": {"name": pipeline.name, "stages": list(pipeline.stages),
+                     "params": {n: params_to_dict(parse_params(STAGES[n].params, pipeline.params.get(n)))
+                                for n in pipeline.stages}},
         "manifest": json.loads(json.dumps(manifest.raw, default=str)),
         "inputs": {
             str(p.relative_to(manifest.root)): {"sha256": sha256_file(p), "bytes": p.stat().st_size}

@@ -24,6 +24,7 @@ class Pipeline:
     stages: tuple[str, ...]
     params: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     description: str = ""
+    path: Path | None = None
 
     def stage_params(self, stage: str) -> dict[str, Any]:
         """Default parameters of one stage (a copy)."""
@@ -46,4 +47,4 @@ def load_pipeline(name_or_path: str | Path) -> Pipeline:
     params = doc.get("params", {})
     if not isinstance(params, dict):
         raise ManifestError("params", "a table of stage tables", params, p)
-    return Pipeline(str(head.get("name", p.stem)), tuple(stages), params, str(head.get("description", "")))
+    return Pipeline(str(head.get("name", p.stem)), tuple(stages), params, str(head.get("description", "")), p)

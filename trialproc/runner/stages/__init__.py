@@ -1,6 +1,5 @@
 """Stage drivers: the I/O edge of each pipeline step (read inputs, call pure code, write outputs).
 
-Importing this package registers every stage in :data:`trialproc.runner.core.STAGES`.
+Each module lists its stages in a ``STAGES`` tuple; :mod:`trialproc.runner.table`
+collects them. Importing a module registers nothing.
 """
-
-from . import body, imu, outputs, photo, static, sync, video  # noqa: F401

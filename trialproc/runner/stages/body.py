@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -20,9 +21,19 @@ from numpy.typing import NDArray
 
 from ...manifest import Manifest
 from ...types import Stream
-from ..core import Stage, StageContext, StageOutput, register
+from ..stage import Stage, StageContext, StageOutput
 
-__all__ = ["angles_stage", "posture_stage", "mii_stage", "subject_led_segment"]
+__all__ = ["angles_stage", "posture_stage", "mii_stage", "subject_led_segment", "AnglesParams"]
+
+
+@dataclass(frozen=True)
+class AnglesParams:
+    """``[params.angles]``: :func:`trialproc.biomech.angles.check_inverted_pendulum`."""
+
+    #: the CoM may leave the sway plane by this much, deg
+    max_out_of_plane_deg: float = 2.0
+    #: the LED's height may change by this much, m
+    max_height_change_m: float = 0.03
 
 Array = NDArray[np.float64]
 
@@ -98,8 +109,8 @@ def angles_stage(ctx: StageContext) -> StageOutput:
             oop = gamma.column("out_of_plane")
             lean = gamma.with_columns({"out_of_plane": oop - np.nanmedian(oop)}, {"out_of_plane": "rad"})
             pend = check_inverted_pendulum(
-                lean, max_out_of_plane_rad=np.radians(float(ctx.params.get("max_out_of_plane_deg", 2.0))),
-                max_height_change_m=float(ctx.params.get("max_height_change_m", 0.03)))
+                lean, max_out_of_plane_rad=np.radians(ctx.params.max_out_of_plane_deg),
+                max_height_change_m=ctx.params.max_height_change_m)
             summary["pendulum"] = {"flagged": bool(not np.all(pend.holds)),
                                    "fraction_holding": float(np.mean(pend.holds)),
                                    "led_offset_rad": float(np.nanmedian(oop)),
@@ -214,15 +225,8 @@ def mii_stage(ctx: StageContext) -> StageOutput:
     return out
 
 
-def _person_or_cams(m: Manifest) -> str | None:
-    return None
-
-
-register(Stage("angles", angles_stage, needs=("deck_motion", "sync", "triangulate"),
-               code=("trialproc.runner.stages.body", "trialproc.biomech.angles"), manifest_keys=("subject", "imu")))
-register(Stage("posture", posture_stage, needs=("deck_motion", "angles", "static_com"),
-               code=("trialproc.runner.stages.body", "trialproc.posture.simulate", "trialproc.posture.identify",
-                     "trialproc.posture.design"), manifest_keys=("subject", "model", "processing")))
-register(Stage("mii", mii_stage, needs=("deck_motion", "angles", "static_com"),
-               code=("trialproc.runner.stages.body", "trialproc.validation.mii", "trialproc.validation.mii_compare",
-                     "trialproc.validation.criteria"), manifest_keys=("subject", "mii")))
+STAGES = (
+    Stage("angles", angles_stage, params=AnglesParams, needs=("deck_motion", "sync", "triangulate")),
+    Stage("posture", posture_stage, needs=("deck_motion", "angles", "static_com")),
+    Stage("mii", mii_stage, needs=("deck_motion", "angles", "static_com")),
+)

@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 
 from ...manifest import Manifest
-from ..core import Stage, StageContext, StageOutput, register
+from ..stage import Stage, StageContext, StageOutput
 
 __all__ = ["ingest_imu", "deck_motion_stage"]
 
@@ -88,9 +88,7 @@ def _rms(x: np.ndarray) -> float:
     return float(np.sqrt(np.mean(x**2))) if len(x) else float("nan")
 
 
-register(Stage("ingest_imu", ingest_imu, code=("trialproc.runner.stages.imu", "trialproc.io.imu_log",
-                                                "trialproc.io.xsens_ascii", "trialproc.io.xsens_mtb"),
-               inputs=_imu_files, manifest_keys=("imu",)))
-register(Stage("deck_motion", deck_motion_stage, needs=("ingest_imu",),
-               code=("trialproc.runner.stages.imu", "trialproc.imu.deck", "trialproc.imu.kinematics", "trialproc.filters"),
-               manifest_keys=("imu", "subject", "processing", "sync")))
+STAGES = (
+    Stage("ingest_imu", ingest_imu, inputs=_imu_files),
+    Stage("deck_motion", deck_motion_stage, needs=("ingest_imu",)),
+)

@@ -12,7 +12,7 @@ import numpy as np
 
 from ... import __version__
 from ...manifest import Manifest
-from ..core import Stage, StageContext, StageOutput, register
+from ..stage import Stage, StageContext, StageOutput
 
 __all__ = ["write_report", "report_stage", "mcap_stage", "load_streams"]
 
@@ -85,10 +85,7 @@ def mcap_stage(ctx: StageContext) -> StageOutput:
                                                 "channels": len(summary.counts)})
 
 
-register(Stage("export_mcap", mcap_stage, needs=("*",),
-               code=("trialproc.runner.stages.outputs", "trialproc.io.mcap_out")))
-register(Stage("report", report_stage, needs=("*",),
-               code=("trialproc.runner.stages.outputs", "trialproc.report.build", "trialproc.report.html",
-                     "trialproc.report.figures", "trialproc.report._common", "trialproc.report.quality",
-                     "trialproc.report.cameras", "trialproc.report.motion", "trialproc.validation.compare"),
-               manifest_keys=("trial", "subject", "ship", "imu", "camera")))
+STAGES = (
+    Stage("export_mcap", mcap_stage, needs=("*",)),
+    Stage("report", report_stage, needs=("*",)),
+)

@@ -16,6 +16,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -24,12 +25,32 @@ from numpy.typing import NDArray
 
 from ...errors import CalibrationError
 from ...manifest import Manifest
-from ..core import Stage, StageContext, StageOutput, register
+from ..stage import Stage, StageContext, StageOutput
 
 __all__ = ["interior_stage", "orientation_stage", "triangulate_stage", "common_instants", "load_models"]
 
 Array = NDArray[np.float64]
 _REPO_CALIBRATION = Path(__file__).resolve().parents[3] / "calibration"
+
+
+@dataclass(frozen=True)
+class OrientationParams:
+    """``[params.orientation]``."""
+
+    #: bundle adjustment and clock refinement rounds at most
+    clock_iterations: int = 4
+    #: tie points at most (spread over the reference camera's picture)
+    max_points: int = 1500
+    #: a priori image measurement sigma, px
+    sigma_px: float = 0.5
+    #: a camera is flagged as moved from this image shift on, px
+    min_shift_px: float = 0.25
+    #: the lean tie needs the subject's LED at this many instants
+    lean_min_samples: int = 100
+    #: the lean tie's search range, s
+    lean_max_lag_s: float = 0.04
+    #: the lean tie is used only when its sigma is at most this, s
+    lean_max_sigma_s: float = 0.002
 
 
 def _calibrate_from_media(m: Manifest, cam: Any, out: Path) -> dict[str, Any]:
@@ -258,11 +279,11 @@ def orientation_stage(ctx: StageContext) -> StageOutput:
     ref_xyz = np.array([rp.position_m for rp in m.reference_points])
     history = []
     res: Any = None
-    for it in range(int(ctx.params.get("clock_iterations", 4))):
+    for it in range(ctx.params.clock_iterations):
         t, uv = common_instants(tracks, ids[0], shifts_s=shifts)
         named, names, near_named = _named_points(m, t, uv)
         seen = np.isfinite(uv[..., 0]).sum(0) >= 2
-        tie = _spread_points(uv[0], np.flatnonzero(seen & ~near_named), int(ctx.params.get("max_points", 1500)),
+        tie = _spread_points(uv[0], np.flatnonzero(seen & ~near_named), ctx.params.max_points,
                              models[ids[0]].width, models[ids[0]].height)
         pts = np.concatenate([named, uv[:, tie, :]], axis=1)
         index = {n: i for i, n in enumerate(names)}
@@ -280,7 +301,7 @@ def orientation_stage(ctx: StageContext) -> StageOutput:
             X0 = np.nan_to_num(_tri(pts, mlist, poses0).points)
         refs = {i: (np.asarray(rp.position_m), rp.sigma_m) for i, rp in enumerate(m.reference_points)}
         res = bundle_adjust(pts, mlist, poses0, X0, known_distances=dists, reference_points=refs, fix_camera=None,
-                            sigma_px=float(ctx.params.get("sigma_px", 0.5)))
+                            sigma_px=ctx.params.sigma_px)
         new = refine_time_offsets(tracks, ids, t[tie], res.residuals_px[:, len(names):, :], shifts)
         moved = max(abs(_corrected(np.array([new[k][2]]), new[k])[0] - _corrected(np.array([new[k][2]]), shifts[k])[0])
                     for k in ids)
@@ -293,7 +314,7 @@ def orientation_stage(ctx: StageContext) -> StageOutput:
     shifts, lean_info = _lean_tie(ctx, tracks, shifts, res, tie_info)
     # LED tracks are correlated in time, so a step of a few hundredths of a pixel over thousands of points
     # is "significant"; a camera is flagged as moved from min_shift_px (effect size) on
-    min_shift = float(ctx.params.get("min_shift_px", 0.25))
+    min_shift = ctx.params.min_shift_px
     stab = detect_camera_motion(uv[:, tie, :], res.models, res.poses, t[tie], camera_ids=ids, min_shift_px=min_shift)
     orient = orientation_from_bundle(res, ids)
     path = write_orientation(m.out_dir / "orientation.json", orient)
@@ -410,7 +431,7 @@ def _lean_tie(ctx: StageContext, tracks: dict[str, Any], shifts: dict[str, Shift
                              frame="ship", source="orientation")
     ankle = np.asarray(m.subject.ankle_position_m)
     sel = subject_led_segment(pts, ankle)
-    min_n = int(ctx.params.get("lean_min_samples", 100))
+    min_n = ctx.params.lean_min_samples
     if sel.sum() < min_n:
         return shifts, {"used": False, "why": f"the subject's LED seen at {int(sel.sum())} instants (< {min_n})"}
     gamma = gamma_from_led(pts.replace(data=pts.data[sel]), tuple(float(v) for v in ankle), facing=m.subject.facing)
@@ -420,14 +441,14 @@ def _lean_tie(ctx: StageContext, tracks: dict[str, Any], shifts: dict[str, Shift
     # the relative lean's sign is arbitrary: make it gamma's
     if np.corrcoef(np.interp(gamma.t[gok], lean_t[ok], lean[ok]), g[gok])[0, 1] < 0:
         lean = -lean
-    max_lag = float(ctx.params.get("lean_max_lag_s", 0.04))
+    max_lag = ctx.params.lean_max_lag_s
     try:
         r = refine_lag(lean_t[ok], lean[ok], gamma.t[gok], g[gok], max_lag_s=max_lag)
     except (SyncError, ParameterError) as exc:  # too little overlap: keep the switch tie, say why
         return shifts, {"used": False, "why": str(exc), "source": source}
     info: dict[str, Any] = {"source": source, "lag_ms": 1e3 * r.lag_s, "sigma_ms": 1e3 * r.sigma_s,
                             "correlation": r.correlation, "n": r.n_samples}
-    max_sigma = float(ctx.params.get("lean_max_sigma_s", 0.002))
+    max_sigma = ctx.params.lean_max_sigma_s
     if not (r.sigma_s <= max_sigma and abs(r.lag_s) < max_lag and r.correlation > 0.9):
         return shifts, {**info, "used": False,
                         "why": f"too uncertain (sigma {1e3 * r.sigma_s:.2f} ms, correlation {r.correlation:.2f})"}
@@ -497,15 +518,13 @@ def _calib_files(m: Manifest) -> list[Path]:
     return [p for c in m.cameras for p in c.calibration_media]
 
 
-register(Stage("interior", interior_stage, code=("trialproc.runner.stages.photo", "trialproc.photogrammetry.calibrate",
-                                                 "trialproc.io.calibration_store", "trialproc.io.images"),
-               inputs=_calib_files, skip=lambda m: None if m.cameras else "no cameras in this trial",
-               manifest_keys=("camera", "calibration_target", "trial")))
-register(Stage("orientation", orientation_stage, needs=("interior", "sync", "ingest_imu"),
-               code=("trialproc.runner.stages.photo", "trialproc.photogrammetry.bundle",
-                     "trialproc.photogrammetry.relative", "trialproc.photogrammetry.stability",
-                     "trialproc.io.orientation_json", "trialproc.runner.stages.body", "trialproc.sync.clock",
-                     "trialproc.biomech.angles"),
-               skip=_cams, manifest_keys=("orientation", "camera", "subject", "imu")))
-register(Stage("triangulate", triangulate_stage, needs=("interior", "sync", "orientation"),
-               code=("trialproc.runner.stages.photo", "trialproc.photogrammetry.triangulate"), skip=_cams))
+def _no_cameras(m: Manifest) -> str | None:
+    return None if m.cameras else "no cameras in this trial"
+
+
+STAGES = (
+    Stage("interior", interior_stage, inputs=_calib_files, skip=_no_cameras),
+    Stage("orientation", orientation_stage, params=OrientationParams, needs=("interior", "sync", "ingest_imu"),
+          skip=_cams),
+    Stage("triangulate", triangulate_stage, needs=("interior", "sync", "orientation"), skip=_cams),
+)

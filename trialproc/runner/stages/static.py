@@ -25,6 +25,7 @@ from __future__ import annotations
 import json
 import logging
 from collections.abc import Iterator, Sequence
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -33,9 +34,55 @@ from numpy.typing import NDArray
 
 from ...errors import FormatError, ProcessingError
 from ...manifest import Manifest
-from ..core import Stage, StageContext, StageOutput, register
+from ..stage import Stage, StageContext, StageOutput
 
-__all__ = ["static_com_stage", "LABEL_FIXES_FILE", "ANKLE_MARKER_FRACTION"]
+__all__ = ["static_com_stage", "LABEL_FIXES_FILE", "ANKLE_MARKER_FRACTION", "StaticComParams"]
+
+
+@dataclass(frozen=True)
+class DetectParams:
+    """``[params.static_com.detect]``: :func:`trialproc.biomech.static_capture.detect_markers`."""
+
+    min_diameter_px: float = 2.0
+    max_diameter_px: float = 24.0
+    min_contrast: float = 40.0
+    max_elongation: float = 2.5
+    min_count: int = 1
+
+
+@dataclass(frozen=True)
+class MatchParams:
+    """``[params.static_com.match]``: :func:`trialproc.biomech.static_capture.match_markers`."""
+
+    max_epipolar_px: float = 3.0
+    max_reprojection_px: float = 3.0
+    min_matched_fraction: float = 0.5
+
+
+@dataclass(frozen=True)
+class LabelParams:
+    """``[params.static_com.label]``: :func:`trialproc.biomech.static_labels.label_markers`."""
+
+    gate_m: float = 0.06
+    heading_step_deg: float = 15.0
+    heading_range_deg: float = 100.0
+    n_iter: int = 12
+    max_rms_m: float = 0.05
+
+
+@dataclass(frozen=True)
+class StaticComParams:
+    """``[params.static_com]``."""
+
+    #: frames of the static videos used at most
+    max_frames: int = 50
+    #: fill marker gaps before the CoM (:func:`trialproc.biomech.com.estimate_com`)
+    fill_gaps: bool = False
+    method: str = "linear"
+    max_gap: int | None = None
+    detect: DetectParams = field(default_factory=DetectParams)
+    match: MatchParams = field(default_factory=MatchParams)
+    label: LabelParams = field(default_factory=LabelParams)
 
 #: the label-fix CSV looked for in the trial folder
 LABEL_FIXES_FILE = "static/label_fixes.csv"
@@ -106,7 +153,7 @@ def _from_videos(ctx: StageContext) -> tuple[NDArray[np.float64], NDArray[np.flo
     fix_path = m.root / LABEL_FIXES_FILE
     fixes = parse_label_fixes(fix_path.read_text(encoding="utf-8-sig"), source=fix_path.name) \
         if fix_path.is_file() else None
-    max_frames = int(ctx.params.get("max_frames", 50))
+    max_frames = ctx.params.max_frames
     times: list[float] = []
 
     def instants() -> Iterator[tuple[NDArray[np.uint8], ...]]:
@@ -119,8 +166,8 @@ def _from_videos(ctx: StageContext) -> tuple[NDArray[np.float64], NDArray[np.flo
 
     res = reconstruct_static_capture(
         instants(), models, poses, height_m=m.subject.height_m, facing=m.subject.facing, fixes=fixes,
-        detect=dict(ctx.params.get("detect", {})), match=dict(ctx.params.get("match", {})),
-        label=dict(ctx.params.get("label", {})))
+        detect=asdict(ctx.params.detect), match=asdict(ctx.params.match),
+        label=asdict(ctx.params.label))
     info = {
         "source": "videos", "cameras": ids, "label_fixes": fix_path.name if fixes is not None else None,
         "label_fit_rms_m": res.first.rms_m, "heading_deg": float(np.degrees(res.first.heading_rad)),
@@ -167,8 +214,8 @@ def static_com_stage(ctx: StageContext) -> StageOutput:
         source = m.static_file.name
     else:
         raise ProcessingError("static_com: trial.toml has no [static] videos or file")
-    res = estimate_com(markers, fill_gaps=bool(ctx.params.get("fill_gaps", False)),
-                       method=str(ctx.params.get("method", "linear")), max_gap=ctx.params.get("max_gap"))
+    res = estimate_com(markers, fill_gaps=ctx.params.fill_gaps,
+                       method=ctx.params.method, max_gap=ctx.params.max_gap)
     missing = res.missing_markers()
     try:
         st = summarise_static_com(res, markers, up=(0.0, 0.0, 1.0))
@@ -211,7 +258,5 @@ def _skip(m: Manifest) -> str | None:
     return None if (m.static_videos or m.static_file is not None) else "no [static] section in trial.toml"
 
 
-register(Stage("static_com", static_com_stage, needs=("orientation",),
-               code=("trialproc.runner.stages.static", "trialproc.biomech.static_capture", "trialproc.biomech.com",
-                     "trialproc.io.markers"),
-               inputs=_inputs, skip=_skip, manifest_keys=("static", "subject")))
+STAGES = (Stage("static_com", static_com_stage, params=StaticComParams, needs=("orientation",), inputs=_inputs,
+                 skip=_skip),)

@@ -11,6 +11,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -18,9 +19,27 @@ import numpy as np
 from ...errors import SyncError
 from ...manifest import Manifest
 from ...types import ClockMap, Stream
-from ..core import Stage, StageContext, StageOutput, register
+from ..stage import Stage, StageContext, StageOutput
 
-__all__ = ["sync_stage", "track_from_stream"]
+__all__ = ["sync_stage", "track_from_stream", "SyncParams"]
+
+
+@dataclass(frozen=True)
+class SyncParams:
+    """``[params.sync]``."""
+
+    #: IMU-to-IMU correlation search, s (default: a sixth of the shorter record, at most 10 s)
+    max_lag_s: float | None = None
+    #: correlation windows (default: 2 from a 60 s record on, so a rate is fitted; else 1)
+    windows: int | None = None
+    #: LED positions within this fraction of the image size from the border are not switch events
+    border_margin_frac: float = 0.04
+    #: LED events of two cameras pair within this, s
+    event_tolerance_s: float = 0.06
+    #: LED onsets pair with switch spikes within this, s
+    switch_tolerance_s: float = 0.1
+    #: one switch spike's timing uncertainty, s
+    switch_sigma_s: float = 0.003
 
 #: events (or records) must span this long before a clock rate is fitted; shorter, the rate is held at 1
 #: (crystal clocks differ by tens of ppm: over a minute that is a few ms, below what such events resolve)
@@ -75,9 +94,9 @@ def _imu_maps(ctx: StageContext, ship: Stream) -> tuple[dict[str, ClockMap], lis
         s = read_stream(rec[key])
         # the search range must leave most of each window to correlate: at most a sixth of the record
         span = min(ship.t[-1] - ship.t[0], s.t[-1] - s.t[0])
-        max_lag = float(ctx.params.get("max_lag_s", min(10.0, span / 6.0)))
+        max_lag = ctx.params.max_lag_s if ctx.params.max_lag_s is not None else min(10.0, span / 6.0)
         # a rate needs a long baseline: crystal clocks differ by tens of ppm, which a short record cannot see
-        windows = int(ctx.params.get("windows", 2 if span >= _RATE_SPAN_S else 1))
+        windows = ctx.params.windows if ctx.params.windows is not None else (2 if span >= _RATE_SPAN_S else 1)
         maps[imu.id] = fit_clock_by_correlation(ship, s, max_lag_s=max_lag, n_windows=windows)
         notes.append({"device": imu.id, "method": "angular-rate correlation", "using": key.removeprefix("imu_")})
     return maps, notes
@@ -130,14 +149,14 @@ def _camera_maps(ctx: StageContext, maps: dict[str, ClockMap]) -> tuple[dict[str
     m = ctx.manifest
     rec = ctx.upstream["video_leds"].files
     vids = ctx.upstream["video_leds"].summary["cameras"]
-    margin = float(ctx.params.get("border_margin_frac", 0.04))
+    margin = ctx.params.border_margin_frac
     tracks = {}
     for c in m.cameras:
         w, h = int(vids[c.id]["width"]), int(vids[c.id]["height"])
         tracks[c.id] = switch_events_only(track_from_stream(read_stream(rec[f"led_{c.id}_device"])), w, h,
                                           margin * max(w, h))
     ref_cam = m.cameras[0].id
-    cam_maps = _sync_cameras(tracks, ref_cam, float(ctx.params.get("event_tolerance_s", 0.06)))
+    cam_maps = _sync_cameras(tracks, ref_cam, ctx.params.event_tolerance_s)
     hit_id = "person" if any(i.id == "person" for i in m.imus) else m.sync.reference
     if m.sync.switch_event == "none":
         raise SyncError("sync.switch_event = \"none\": nothing ties the cameras to the IMU clock; "
@@ -150,14 +169,14 @@ def _camera_maps(ctx: StageContext, maps: dict[str, ClockMap]) -> tuple[dict[str
     if onsets.size == 0:
         raise SyncError(f"no LED onset in {ref_cam}: cannot tie the cameras to the IMU clock")
     if spikes.size >= 2:
-        ia, ib = match_events(onsets, spikes, tolerance_s=float(ctx.params.get("switch_tolerance_s", 0.1)))
+        ia, ib = match_events(onsets, spikes, tolerance_s=ctx.params.switch_tolerance_s)
     else:  # one hit: by protocol the switch is the first LED event of the recording
         ia, ib = np.array([0]), np.array([0])
     if ia.size == 0:
         raise SyncError(f"the switch spikes of {hit_id} cannot be paired with the LED onsets of {ref_cam}")
     span = float(np.ptp(onsets[ia])) if ia.size > 1 else 0.0
     cam_to_hit = fit_clock_map(onsets[ia], spikes[ib], kinds=["switch"] * int(ia.size),
-                               sigma_s=float(ctx.params.get("switch_sigma_s", 0.003)),
+                               sigma_s=ctx.params.switch_sigma_s,
                                fix_rate=None if span >= _RATE_SPAN_S else 1.0)
     cam_to_ship = compose_clock_maps(cam_to_hit, maps[hit_id])
     out = {cam: compose_clock_maps(cm, cam_to_ship) for cam, cm in cam_maps.items()}
@@ -230,6 +249,4 @@ def _no_other_clock(m: Manifest) -> str | None:
     return None if (len(m.imus) > 1 or m.cameras) else "one IMU and no camera: its clock is the trial clock"
 
 
-register(Stage("sync", sync_stage, needs=("ingest_imu", "video_leds"), skip=_no_other_clock,
-               code=("trialproc.runner.stages.sync", "trialproc.sync.clock", "trialproc.io.sync_json"),
-               manifest_keys=("sync", "imu", "camera")))
+STAGES = (Stage("sync", sync_stage, params=SyncParams, needs=("ingest_imu", "video_leds"), skip=_no_other_clock),)

@@ -2,15 +2,38 @@
 
 from __future__ import annotations
 
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ...manifest import Manifest
-from ..core import Stage, StageContext, StageOutput, register
+from ..stage import Stage, StageContext, StageOutput
 
-__all__ = ["video_leds_stage", "track_camera"]
+__all__ = ["video_leds_stage", "track_camera", "VideoLedsParams", "TrackParams"]
+
+
+@dataclass(frozen=True)
+class TrackParams:
+    """``[params.video_leds.track]``: :func:`trialproc.video.led.track_leds`."""
+
+    threshold: float = 40.0
+    search_radius_px: float = 40.0
+    exposure_s: float = 0.02
+    min_off_fields: int = 3
+    half_window_px: int = 7
+    max_area: int = 200
+    max_elongation: float = 2.5
+    saturation: float = 250.0
+    coarse_step: tuple[int, int] = (1, 2)
+
+
+@dataclass(frozen=True)
+class VideoLedsParams:
+    """``[params.video_leds]``."""
+
+    track: TrackParams = field(default_factory=TrackParams)
 
 
 def track_camera(job: dict[str, Any]) -> dict[str, Any]:
@@ -72,7 +95,7 @@ def video_leds_stage(ctx: StageContext) -> StageOutput:
     """Track the LED in every camera (independent tasks through ``ctx.map``)."""
     m = ctx.manifest
     jobs = [{"camera": c.id, "file": str(c.file), "field_order": c.field_order, "out_dir": str(m.out_dir),
-             "params": dict(ctx.params.get("track", {}))} for c in m.cameras]
+             "params": asdict(ctx.params.track)} for c in m.cameras]
     results = ctx.map(track_camera, jobs)
     out = StageOutput()
     cams: dict[str, Any] = {}
@@ -87,7 +110,8 @@ def _video_files(m: Manifest) -> list[Path]:
     return [c.file for c in m.cameras]
 
 
-register(Stage("video_leds", video_leds_stage, code=("trialproc.runner.stages.video", "trialproc.video.led",
-                                                     "trialproc.io.video", "trialproc.video.fields"),
-               inputs=_video_files, skip=lambda m: None if m.cameras else "no cameras in this trial",
-               manifest_keys=("camera",)))
+def _no_cameras(m: Manifest) -> str | None:
+    return None if m.cameras else "no cameras in this trial"
+
+
+STAGES = (Stage("video_leds", video_leds_stage, params=VideoLedsParams, inputs=_video_files, skip=_no_cameras),)
