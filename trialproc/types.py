@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from .errors import ParameterError
 
-__all__ = ["Stream", "Damage", "DamageCounter", "DamageEntry", "ClockMap"]
+__all__ = ["Stream", "Damage", "DamageCounter", "DamageEntry", "ClockMap", "SyncEvent"]
 
 
 @dataclass(frozen=True)
@@ -218,6 +218,40 @@ class DamageCounter:
         """The immutable :class:`Damage`."""
         kinds = {k: DamageEntry(int(v[0]), v[1], str(v[2])) for k, v in self._kinds.items()}
         return Damage(self.source, self.good, kinds)
+
+
+@dataclass(frozen=True)
+class SyncEvent:
+    """One event that tied a device clock to another: an LED switching, a switch knock.
+
+    ``t_device`` is the event on the device's clock, ``t_trial`` on the
+    trial clock; a switch knock seen by a camera names the ``imu`` whose
+    accelerations it shook and its instant there (``imu_t_device``,
+    ``imu_t_trial``). ``residual_s`` is its residual in the clock fit.
+    """
+
+    device: str
+    kind: str
+    t_device: float
+    t_trial: float
+    residual_s: float = 0.0
+    imu: str = ""
+    imu_t_device: float = float("nan")
+    imu_t_trial: float = float("nan")
+
+    def to_dict(self) -> dict[str, Any]:
+        d: dict[str, Any] = {"device": self.device, "kind": self.kind, "t_device": self.t_device,
+                             "t_trial": self.t_trial, "residual_s": self.residual_s}
+        if self.imu:
+            d |= {"imu": self.imu, "imu_t_device": self.imu_t_device, "imu_t_trial": self.imu_t_trial}
+        return d
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> SyncEvent:
+        nan = float("nan")
+        return cls(str(d["device"]), str(d["kind"]), float(d["t_device"]), float(d["t_trial"]),
+                   float(d.get("residual_s", 0.0)), str(d.get("imu", "")), float(d.get("imu_t_device", nan)),
+                   float(d.get("imu_t_trial", nan)))
 
 
 @dataclass(frozen=True)

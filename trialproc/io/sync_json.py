@@ -9,22 +9,23 @@ Schema (DESIGN.md): ``{"reference": "ship", "clocks": {"<device id>":
 from __future__ import annotations
 
 import json
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ..errors import FormatError, MissingInputError
-from ..types import ClockMap
+from ..types import ClockMap, SyncEvent
 from .atomic import write_json_atomic
 
-__all__ = ["write_sync_json", "read_sync_json"]
+__all__ = ["write_sync_json", "read_sync_json", "read_sync_events"]
 
 _KEYS = ("offset_s", "rate", "offset_sigma_s", "rate_sigma")
 
 
-def write_sync_json(path: str | Path, clocks: Mapping[str, ClockMap], *, reference: str = "ship") -> Path:
+def write_sync_json(path: str | Path, clocks: Mapping[str, ClockMap], *, reference: str = "ship",
+                    events: Sequence[SyncEvent] = ()) -> Path:
     """Write the clock maps atomically.
 
     Parameters
@@ -35,13 +36,17 @@ def write_sync_json(path: str | Path, clocks: Mapping[str, ClockMap], *, referen
         Must contain ``reference`` (its identity map).
     reference : str
         Device whose clock is the trial clock.
+    events : sequence of SyncEvent
+        The events that tied the clocks (top-level ``events`` list).
 
     Returns
     -------
     Path
     """
     table: dict[str, dict[str, Any]] = {k: clocks[k].to_dict() for k in sorted(clocks)}
-    obj = {"reference": reference, "clocks": table}
+    obj: dict[str, Any] = {"reference": reference, "clocks": table}
+    if events:
+        obj["events"] = [e.to_dict() for e in events]
     for k, c in table.items():
         for key in _KEYS:
             if not np.isfinite(c[key]):
@@ -89,3 +94,13 @@ def read_sync_json(path: str | Path) -> tuple[str, dict[str, ClockMap]]:
     if obj["reference"] not in clocks:
         raise FormatError(p, None, f"reference {obj['reference']!r} has no entry in 'clocks'")
     return obj["reference"], clocks
+
+
+def read_sync_events(path: str | Path) -> tuple[SyncEvent, ...]:
+    """The top-level ``events`` of a ``sync.json`` (empty when it has none)."""
+    read_sync_json(path)  # validates the file
+    obj = json.loads(Path(path).read_text(encoding="utf-8"))
+    try:
+        return tuple(SyncEvent.from_dict(e) for e in obj.get("events", ()))
+    except (KeyError, TypeError, ValueError) as err:
+        raise FormatError(path, None, f"events: {err}", "rewrite it with trialproc") from err

@@ -23,7 +23,7 @@ from ...manifest import Manifest
 from ...types import Stream
 from ..stage import Stage, StageContext, StageOutput
 
-__all__ = ["angles_stage", "posture_stage", "mii_stage", "subject_led_segment", "AnglesParams"]
+__all__ = ["angles_stage", "posture_stage", "mii_stage", "AnglesParams"]
 
 
 @dataclass(frozen=True)
@@ -38,37 +38,11 @@ class AnglesParams:
 Array = NDArray[np.float64]
 
 
-def subject_led_segment(points: Stream, ankle_m: Array, *, max_gap_s: float = 0.3,
-                        max_spread_m: float = 0.2) -> NDArray[np.bool_]:
-    """Which triangulated LED instants are the subject's LED at CoM height.
-
-    The LED is carried by the wand, switched at fixed spots, and worn by the
-    subject; the subject's stretch is the longest run (gaps under
-    ``max_gap_s``) whose points stay within ``max_spread_m`` of their median,
-    0.3-1.5 m above the ankle and within 0.6 m of it horizontally.
-    """
-    t = points.t
-    X = np.c_[points.column("x"), points.column("y"), points.column("z")]
-    d = X - ankle_m[None]
-    plausible = (d[:, 2] > 0.3) & (d[:, 2] < 1.5) & (np.hypot(d[:, 0], d[:, 1]) < 0.6)
-    best = np.zeros(t.size, bool)
-    if not plausible.any():
-        return best
-    idx = np.flatnonzero(plausible)
-    breaks = np.flatnonzero(np.diff(t[idx]) > max_gap_s)
-    for run in np.split(idx, breaks + 1):
-        med = np.median(X[run], axis=0)
-        run = run[np.linalg.norm(X[run] - med, axis=1) < max_spread_m]
-        if run.size > best.sum():
-            best[:] = False
-            best[run] = True
-    return best
-
-
 def angles_stage(ctx: StageContext) -> StageOutput:
     """gamma from video, alpha from the MTx, phi from the deck; the alpha = gamma + phi residual."""
     from ...biomech import alpha_from_imu, check_alpha_gamma_phi, gamma_from_led, phi_from_ship_attitude
     from ...biomech.angles import check_inverted_pendulum
+    from ...biomech.subject_led import subject_led_segment
     from ...io.streams import read_stream, write_stream
 
     m = ctx.manifest

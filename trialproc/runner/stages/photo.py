@@ -410,7 +410,7 @@ def _lean_tie(ctx: StageContext, tracks: dict[str, Any], shifts: dict[str, Shift
     from ...photogrammetry.triangulate import triangulate
     from ...sync.clock import refine_lag
     from ...types import Stream
-    from .body import subject_led_segment
+    from ...biomech.subject_led import subject_led_segment
 
     m = ctx.manifest
     if not any(i.id == "person" for i in m.imus):
