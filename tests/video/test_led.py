@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from trialproc.errors import FormatError, ParameterError
+from trialproc.io.streams import read_stream, write_stream
 from trialproc.io.video import Field, iter_fields, png_writer
 from trialproc.synth.render import Background, Blob, FieldRenderer, Streak, lit_fraction
 from trialproc.testing import check_stream_contract
@@ -16,6 +18,7 @@ from trialproc.video.led import (
     FLAG_LOST,
     FLAG_PARTIAL,
     FLAG_SATURATED,
+    LedTrack,
     check_led_field_order,
     detect_led,
     track_leds,
@@ -199,3 +202,48 @@ def test_switch_instants_of_a_bright_and_a_dim_led_on_a_textured_wall(phase: flo
     assert track.offsets[0] == pytest.approx(bright[1], abs=1e-3)
     assert track.onsets[1] == pytest.approx(dim[0], abs=5e-3)
     assert track.offsets[1] == pytest.approx(dim[1], abs=5e-3)
+
+
+def _assert_same_track(a: LedTrack, b: LedTrack) -> None:
+    for name in ("t_device", "parity", "x", "y", "intensity", "on", "flags", "edge_intensity"):
+        va, vb = getattr(a, name), getattr(b, name)
+        assert va.dtype == vb.dtype, name
+        assert np.array_equal(va, vb, equal_nan=va.dtype.kind == "f"), name
+    for name in ("onsets", "offsets", "source", "exposure_s", "width", "height"):
+        assert getattr(a, name) == getattr(b, name), name
+
+
+def test_track_survives_its_parquet_stream(tmp_path: Path) -> None:
+    r = FieldRenderer(120, 160, Background(level=30), noise_sigma=1.5, seed=19)
+    t_on, t_off = 0.2137, 0.6071
+
+    def blobs(t: float) -> tuple[Blob, ...]:
+        f = lit_fraction(t, [(t_on, t_off)])
+        return (Blob(60 + 40 * t, 50.0, 4.0, 170, exposure=f),) if f > 0 else ()
+
+    track, _ = track_leds(_fields(r, blobs, 50), source="cam3", exposure_s=0.018)
+    track = replace(track, width=160, height=120)
+    assert track.edge_intensity is not None and np.isfinite(track.edge_intensity).sum() >= 2  # a real edge column
+    s = track.to_stream()
+    assert (s.meta["width"], s.meta["height"]) == (160, 120)
+    back = LedTrack.from_stream(read_stream(write_stream(s, tmp_path / "led_cam3_device.parquet")))
+    _assert_same_track(track, back)
+    # a track of unknown image size writes none and reads back without one
+    unsized = LedTrack.from_stream(replace(track, width=None, height=None).to_stream())
+    assert unsized.width is None and unsized.height is None
+    assert "width" not in replace(track, width=None, height=None).to_stream().meta
+
+
+def test_track_from_a_stream_that_is_not_one() -> None:
+    track, _ = track_leds(_fields(FieldRenderer(60, 80, Background(level=30), seed=20), lambda t: (), 4),
+                          source="cam1")
+    s = track.to_stream()
+    with pytest.raises(ParameterError, match="stream: must be an LED track on a camera's device clock.*'ship'"):
+        LedTrack.from_stream(s.replace(frame="ship"))
+    with pytest.raises(ParameterError, match="clock 'trial'"):
+        LedTrack.from_stream(s.replace(meta={**s.meta, "clock": "trial"}))
+    with pytest.raises(ParameterError, match=r"LED track 'cam1' lacks \['flags'\]|LED track 'cam1' lacks flags"):
+        LedTrack.from_stream(s.select(["x", "y", "intensity", "on", "parity"]))
+    meta = {k: v for k, v in s.meta.items() if k != "exposure_s"}
+    with pytest.raises(ParameterError, match="LED track 'cam1' lacks meta exposure_s"):
+        LedTrack.from_stream(s.replace(meta=meta))

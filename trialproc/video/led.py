@@ -38,6 +38,7 @@ from __future__ import annotations
 import logging
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -116,6 +117,9 @@ class LedTrack:
         too dim to detect, which :func:`switch_times` needs.
     exposure_s : float
         Exposure time of one field, s.
+    width, height : int, optional
+        Size of the camera's image, px (full frame, not a ROI): where the
+        picture's border is, for events that are the LED leaving it.
     """
 
     t_device: NDArray[np.float64]
@@ -130,6 +134,8 @@ class LedTrack:
     source: str = ""
     edge_intensity: NDArray[np.float64] | None = None
     exposure_s: float = 0.02
+    width: int | None = None
+    height: int | None = None
 
     def __len__(self) -> int:
         return int(self.t_device.size)
@@ -149,9 +155,55 @@ class LedTrack:
         if self.edge_intensity is not None:
             cols["edge_intensity"] = self.edge_intensity
             units["edge_intensity"] = "a.u."
-        meta = {"onsets_s": list(self.onsets), "offsets_s": list(self.offsets), "clock": "device",
-                "exposure_s": self.exposure_s}
+        meta: dict[str, Any] = {"onsets_s": list(self.onsets), "offsets_s": list(self.offsets), "clock": "device",
+                                "exposure_s": self.exposure_s}
+        if self.width is not None and self.height is not None:
+            meta["width"], meta["height"] = int(self.width), int(self.height)
         return Stream.from_arrays(self.t_device, cols, units, frame=f"image:{cam}", source=cam, meta=meta)
+
+    @classmethod
+    def from_stream(cls, stream: Stream) -> LedTrack:
+        """The track back from its :meth:`to_stream` form (e.g. read from ``led_<camera>_device.parquet``).
+
+        Parameters
+        ----------
+        stream : Stream
+            Frame ``image:<camera>``, device clock, with the columns ``x``,
+            ``y``, ``intensity``, ``on``, ``flags``, ``parity`` (and
+            optionally ``edge_intensity``).
+
+        Returns
+        -------
+        LedTrack
+            Equal to the track that wrote the stream; ``width``/``height``
+            are None for a stream that does not carry them.
+
+        Raises
+        ------
+        ParameterError
+            The stream is not an LED track on a camera's device clock.
+        """
+        if not stream.frame.startswith("image:") or stream.meta.get("clock") != "device":
+            raise ParameterError("stream", f"must be an LED track on a camera's device clock (frame 'image:<camera>', "
+                                           f"meta clock 'device'), got frame {stream.frame!r}, "
+                                           f"clock {stream.meta.get('clock')!r}")
+        missing = [c for c in _TRACK_COLUMNS if c not in stream.data.columns]
+        missing += [f"meta {k}" for k in _TRACK_META if k not in stream.meta]
+        if missing:
+            raise ParameterError("stream", f"LED track {stream.source!r} lacks {', '.join(missing)}")
+        meta = stream.meta
+        edge = stream.column("edge_intensity") if "edge_intensity" in stream.data.columns else None
+        sized = "width" in meta and "height" in meta
+        return cls(stream.t, stream.column("parity").astype(np.int8), stream.column("x"), stream.column("y"),
+                   stream.column("intensity"), stream.column("on") > 0, stream.column("flags").astype(np.uint8),
+                   tuple(float(v) for v in meta["onsets_s"]), tuple(float(v) for v in meta["offsets_s"]),
+                   stream.source, edge, float(meta["exposure_s"]),
+                   int(meta["width"]) if sized else None, int(meta["height"]) if sized else None)
+
+
+#: the columns and meta keys :meth:`LedTrack.to_stream` always writes
+_TRACK_COLUMNS = ("x", "y", "intensity", "on", "flags", "parity")
+_TRACK_META = ("onsets_s", "offsets_s", "exposure_s")
 
 
 def _candidates(region: NDArray[np.uint8], threshold: float, step: tuple[int, int]) -> list[tuple[int, int]]:

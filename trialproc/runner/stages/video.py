@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -72,6 +72,7 @@ def track_camera(job: dict[str, Any]) -> dict[str, Any]:
             track = swap_field_order(track)
             order = "bff" if order == "tff" else "tff"
             order_source = "led path"
+    track = replace(track, width=info.width, height=info.height)
     path = write_stream(track.to_stream(camera_id=cam), out / "streams" / f"led_{cam}_device.parquet")
     d = dmg.freeze().to_dict()
     ld = led_dmg.to_dict()
