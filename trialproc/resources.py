@@ -1,9 +1,12 @@
 """Where trialproc finds the files it ships (pipelines, the calibration library) and the user's own library.
 
-Shipped files are package data, found the same way in a source checkout and
-in an installed wheel. The user's calibration library is a folder the user
-can write: ``$TRIALPROC_CALIBRATION`` if set, else the platform's user data
-folder (``~/.local/share/trialproc/calibration`` on Linux).
+The shipped files live at the top of the source repository (``pipelines/``,
+``calibration/``) and are package data of an installed wheel
+(``trialproc/pipelines/``, ``trialproc/calibration/``: ``pyproject.toml``
+maps them); the functions here find them the same way in both. The user's
+calibration library is a folder the user can write:
+``$TRIALPROC_CALIBRATION`` if set, else ``$XDG_DATA_HOME/trialproc/calibration``
+(``~/.local/share/trialproc/calibration`` when ``XDG_DATA_HOME`` is unset).
 """
 
 from __future__ import annotations
@@ -13,17 +16,24 @@ from pathlib import Path
 
 __all__ = ["pipeline_dir", "shipped_calibration_dir", "user_calibration_dir", "calibration_libraries"]
 
-_ROOT = Path(__file__).resolve().parents[1]
+#: the installed package's own folder (``site-packages/trialproc`` or the checkout's ``trialproc/``)
+_PACKAGE = Path(__file__).resolve().parent
+
+
+def _shipped(name: str) -> Path:
+    """``trialproc/<name>`` in an installed wheel, else ``<checkout>/<name>``."""
+    inside = _PACKAGE / name
+    return inside if inside.is_dir() else _PACKAGE.parent / name
 
 
 def pipeline_dir() -> Path:
     """The folder of the shipped pipeline files (``*.toml``)."""
-    return _ROOT / "pipelines"
+    return _shipped("pipelines")
 
 
 def shipped_calibration_dir() -> Path:
     """The calibration library shipped with trialproc (read-only)."""
-    return _ROOT / "calibration"
+    return _shipped("calibration")
 
 
 def user_calibration_dir() -> Path:

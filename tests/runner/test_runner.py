@@ -1,38 +1,59 @@
 """The cache: a rerun with nothing changed does no work; a change reruns what depends on it."""
 
+from __future__ import annotations
+
 import json
 import textwrap
+from dataclasses import dataclass
+from pathlib import Path
 
 import pytest
 
 from trialproc.errors import ManifestError, ProcessingError
 from trialproc.io.atomic import write_text_atomic
 from trialproc.manifest import load_manifest
-from trialproc.runner import Stage, StageOutput, load_pipeline, run_pipeline
-from trialproc.runner.core import register
+from trialproc.runner import Pipeline, Stage, StageContext, StageOutput, load_pipeline, run_pipeline
+from trialproc.runner.core import RunReport, check_generation
 
 CALLS: list[str] = []
 
 
-def _a(ctx):
+@dataclass(frozen=True)
+class AParams:
+    """Parameters of the test stage t_a."""
+
+    scale: int = 1
+
+
+@dataclass(frozen=True)
+class BParams:
+    """Parameters of the test stage t_b."""
+
+    fail: bool = False
+    x: int = 0
+
+
+def _a(ctx: StageContext) -> StageOutput:
     CALLS.append("a")
     data = ctx.manifest.imus[0].file.read_text()
-    p = write_text_atomic(ctx.out_dir / "a.txt", data.upper())
-    return StageOutput({"a": p}, {"chars": len(data), "scale": ctx.params.get("scale", 1)})
+    p = write_text_atomic(ctx.out_dir / "a.txt", data.upper() * ctx.params.scale)
+    return StageOutput({"a": p}, {"chars": len(data), "scale": ctx.params.scale})
 
 
-def _b(ctx):
+def _b(ctx: StageContext) -> StageOutput:
     CALLS.append("b")
-    if ctx.params.get("fail"):
+    if ctx.params.fail:
         raise ProcessingError("b exploded")
     text = ctx.file("t_a", "a").read_text()
     p = write_text_atomic(ctx.out_dir / "b.txt", text[::-1])
     return StageOutput({"b": p}, {"n": len(text)})
 
 
-register(Stage("t_a", _a, code=(__name__,), inputs=lambda m: [i.file for i in m.imus], manifest_keys=("imu",)))
-register(Stage("t_b", _b, needs=("t_a",), code=(__name__,)))
-register(Stage("t_skip", _b, skip=lambda m: "no cameras in this trial"))
+TABLE = {s.name: s for s in (
+    Stage("t_a", _a, params=AParams, inputs=lambda m: [i.file for i in m.imus]),
+    Stage("t_b", _b, params=BParams, needs=("t_a",)),
+    Stage("t_skip", _b, params=BParams, skip=lambda m: "no cameras in this trial"),
+)}
 
 MANIFEST = textwrap.dedent('''
     [trial]
@@ -48,73 +69,124 @@ MANIFEST = textwrap.dedent('''
 
 
 @pytest.fixture
-def trial(tmp_path):
+def trial(tmp_path: Path) -> Path:
     (tmp_path / "ship.txt").write_text("abc")
     (tmp_path / "trial.toml").write_text(MANIFEST)
     return tmp_path
 
 
-def _pipe(tmp_path, extra=""):
+def _pipe(tmp_path: Path, extra: str = "") -> Pipeline:
     p = tmp_path / "p.toml"
     p.write_text('[pipeline]\nname = "p"\nstages = ["t_a", "t_skip", "t_b"]\n' + extra)
     return load_pipeline(p)
 
 
-def test_rerun_does_no_work_and_changes_rerun_dependants(trial):
+def _run(trial: Path, extra: str = "", **kw: object) -> RunReport:
+    return run_pipeline(load_manifest(trial), _pipe(trial, extra), table=TABLE, **kw)  # type: ignore[arg-type]
+
+
+def _mtimes(trial: Path) -> dict[str, int]:
+    return {str(p.relative_to(trial)): p.stat().st_mtime_ns for p in (trial / "out").rglob("*") if p.is_file()}
+
+
+def test_rerun_does_no_work_and_changes_rerun_dependants(trial: Path) -> None:
     CALLS.clear()
-    m = load_manifest(trial)
-    r1 = run_pipeline(m, _pipe(trial))
+    r1 = _run(trial)
     assert r1.ran == ["t_a", "t_b"] and CALLS == ["a", "b"]
-    mtimes = {p.name: p.stat().st_mtime_ns for p in (trial / "out").rglob("*") if p.is_file()}
-    r2 = run_pipeline(m, _pipe(trial))
+    mtimes = _mtimes(trial)
+    r2 = _run(trial)
     assert r2.ran == [] and r2.cached == ["t_a", "t_b"] and CALLS == ["a", "b"]
-    assert {p.name: p.stat().st_mtime_ns for p in (trial / "out").rglob("*") if p.is_file()} == mtimes
+    assert _mtimes(trial) == mtimes  # a rerun with nothing to do writes nothing, not even generation.json
     summary = json.loads((trial / "out" / "summary.json").read_text())
     assert summary["t_a"] == {"chars": 3, "scale": 1}
     assert summary["_run"]["stages"]["t_skip"] == {"status": "skipped", "reason": "no cameras in this trial"}
     assert summary["_run"]["stages"]["t_b"] == {"status": "done"}
     # a changed input reruns both; a changed parameter of b reruns only b
     (trial / "ship.txt").write_text("abcd")
-    assert run_pipeline(m, _pipe(trial)).ran == ["t_a", "t_b"]
-    assert run_pipeline(m, _pipe(trial, "[params.t_b]\nx = 1\n")).ran == ["t_b"]
+    assert _run(trial).ran == ["t_a", "t_b"]
+    assert _run(trial, "[params.t_b]\nx = 1\n").ran == ["t_b"]
     assert (trial / "out" / "b.txt").read_text() == "DCBA"
+    # a parameter of a: a reruns, writes other content, so b reruns too
+    assert _run(trial, "[params.t_a]\nscale = 2\n[params.t_b]\nx = 1\n").ran == ["t_a", "t_b"]
+    assert (trial / "out" / "b.txt").read_text() == "DCBADCBA"
     prov = json.loads((trial / "out" / "provenance.json").read_text())
     assert prov["inputs"]["ship.txt"]["bytes"] == 4 and len(prov["inputs"]["ship.txt"]["sha256"]) == 64
+    assert prov["pipeline"]["params"] == {"t_a": {"scale": 2}, "t_skip": {"fail": False, "x": 0},
+                                          "t_b": {"fail": False, "x": 1}}
 
 
-def test_damaged_output_is_redone(trial):
-    m = load_manifest(trial)
-    run_pipeline(m, _pipe(trial))
+def test_manifest_sections_a_stage_read_are_part_of_its_key(trial: Path) -> None:
+    assert _run(trial).ran == ["t_a", "t_b"]
+    rec = json.loads((trial / "out" / "cache" / "t_a.json").read_text())
+    assert sorted(rec["manifest"]) == ["imus"]  # recorded while it ran: t_a read the IMU list only
+    assert json.loads((trial / "out" / "cache" / "t_b.json").read_text())["manifest"] == {}
+    # a section no stage read: nothing reruns
+    (trial / "trial.toml").write_text(MANIFEST.replace("mass_kg = 70", "mass_kg = 71"))
+    assert _run(trial).ran == []
+    # a value of a section t_a read (the IMU's mounting, not the file): t_a reruns, b stays (same a.txt)
+    (trial / "trial.toml").write_text(MANIFEST + "position_m = [1.0, 0.0, 0.5]\n")
+    assert _run(trial).ran == ["t_a"]
+
+
+def test_damaged_output_is_redone(trial: Path) -> None:
+    _run(trial)
     (trial / "out" / "a.txt").write_text("tampered")
     # a is redone; it writes what it wrote before, so b (which depends on that content) stays cached
-    assert run_pipeline(m, _pipe(trial)).ran == ["t_a"]
+    assert _run(trial).ran == ["t_a"]
     assert (trial / "out" / "a.txt").read_text() == "ABC"
 
 
-def test_failed_stage_keeps_earlier_outputs_and_says_how_to_resume(trial):
-    m = load_manifest(trial)
-    run_pipeline(m, _pipe(trial))
+def test_failed_stage_keeps_earlier_outputs_and_says_how_to_resume(trial: Path) -> None:
+    _run(trial)
     before = (trial / "out" / "b.txt").read_text()
     (trial / "ship.txt").write_text("xyz!")
     with pytest.raises(ProcessingError, match=r"stage t_b failed: b exploded; earlier outputs are intact, resume with "
                                               r"'trialproc process .* --from t_b'"):
-        run_pipeline(m, _pipe(trial, "[params.t_b]\nfail = true\n"))
+        _run(trial, "[params.t_b]\nfail = true\n")
     assert (trial / "out" / "a.txt").read_text() == "XYZ!"
     assert (trial / "out" / "b.txt").read_text() == before
+    # out/ now mixes a new a.txt with an old b.txt and summary.json, and says so
+    chk = check_generation(trial / "out")
+    assert not chk.ok and chk.generation == 2 and dict(chk.stages) == {"t_a": 2, "t_b": 1}
+    assert chk.message == (f"{trial / 'out'} holds an interrupted run: stage t_a is from generation 2 (unfinished); "
+                           f"stage t_b from generation 1; rerun 'trialproc process {trial}' to complete it")
+    assert _run(trial).ran == ["t_b"]
+    assert check_generation(trial / "out").ok
 
 
-def test_force_from_and_only(trial):
-    m = load_manifest(trial)
-    run_pipeline(m, _pipe(trial))
-    assert run_pipeline(m, _pipe(trial), force=True).ran == ["t_a", "t_b"]
-    assert run_pipeline(m, _pipe(trial), from_stage="t_b").ran == ["t_b"]
-    assert run_pipeline(m, _pipe(trial), only="t_a").ran == ["t_a"]
+def test_force_from_and_only(trial: Path) -> None:
+    _run(trial)
+    assert _run(trial, force=True).ran == ["t_a", "t_b"]
+    assert _run(trial, from_stage="t_b").ran == ["t_b"]
+    assert _run(trial, only="t_a").ran == ["t_a"]
     with pytest.raises(ManifestError, match=r"--from: expected a stage of p \(t_a, t_skip, t_b\); got 'nope'"):
-        run_pipeline(m, _pipe(trial), from_stage="nope")
+        _run(trial, from_stage="nope")
+    with pytest.raises(ManifestError, match=r"--only: expected a stage of p \(t_a, t_skip, t_b\); got 'nope'"):
+        _run(trial, only="nope")
 
 
-def test_unknown_stage_in_pipeline(trial):
+def test_only_needs_earlier_outputs(trial: Path) -> None:
+    with pytest.raises(ProcessingError, match=r"stage t_a has no earlier output; run without --only first"):
+        _run(trial, only="t_b")
+
+
+def test_unknown_stage_in_pipeline(trial: Path) -> None:
     p = trial / "bad.toml"
     p.write_text('[pipeline]\nstages = ["t_a", "warp_drive"]\n')
-    with pytest.raises(ManifestError, match=r"pipeline.stages: expected known stage names .*got 'warp_drive'"):
-        run_pipeline(load_manifest(trial), load_pipeline(p))
+    with pytest.raises(ManifestError, match=r"bad.toml: pipeline.stages: expected known stage names \(t_a, t_b, "
+                                            r"t_skip\); got 'warp_drive'"):
+        run_pipeline(load_manifest(trial), load_pipeline(p), table=TABLE)
+
+
+def test_params_of_a_stage_not_in_the_pipeline(trial: Path) -> None:
+    with pytest.raises(ManifestError, match=r"p.toml: params.t_c: expected a stage of p \(t_a, t_skip, t_b\)"):
+        _run(trial, "[params.t_c]\nx = 1\n")
+
+
+def test_unknown_or_mistyped_parameter_is_refused_before_anything_runs(trial: Path) -> None:
+    CALLS.clear()
+    with pytest.raises(ManifestError, match=r"p.toml: params.t_b.y: expected a known parameter \(fail, x\); got 1"):
+        _run(trial, "[params.t_b]\ny = 1\n")
+    with pytest.raises(ManifestError, match=r"p.toml: params.t_a.scale: expected an integer; got 'big'"):
+        _run(trial, '[params.t_a]\nscale = "big"\n')
+    assert CALLS == [] and not (trial / "out" / "cache" / "t_a.json").exists()

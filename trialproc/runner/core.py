@@ -9,34 +9,46 @@ values. A stage whose key matches the record in ``out/cache/<stage>.json``
 and whose output files are intact is not run again. Every output is written
 atomically; a stage that fails leaves the outputs of earlier stages and its
 own previous outputs intact, and the error says how to resume.
+
+The files of one run become valid together: the run marks ``out/`` as
+incomplete before its first write and records the complete set last, in
+``out/generation.json`` (:mod:`trialproc.runner.generation`;
+:func:`check_generation` tells what ``out/`` holds).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 import logging
 import platform
 import sys
 import time
-from collections.abc import Callable, Iterable, Mapping, Sequence
-import dataclasses
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from .. import __version__
 from ..errors import ManifestError, ProcessingError, TrialprocError
-from ..io.atomic import write_json_atomic
+from ..io.atomic import write_json_atomic, write_text_atomic
 from ..manifest import Manifest
 from ..progress import ProgressFn
+from .generation import (
+    GenerationCheck,
+    begin_generation,
+    check_generation,
+    complete_record,
+    read_generation,
+    write_generation,
+)
 from .hashing import hash_json, hash_modules, module_closure, sha256_file
 from .pipeline import Pipeline
-from .stage import Stage, StageContext, StageOutput, StageRecord, parse_params, params_to_dict, serial_map
-from .table import STAGES
+from .stage import MapFn, Stage, StageContext, StageOutput, StageRecord, parse_params, params_to_dict, serial_map
 
-__all__ = ["Stage", "StageContext", "StageOutput", "StageRecord", "RunReport", "STAGES", "run_pipeline",
-           "serial_map", "RecordingManifest", "manifest_values"]
+__all__ = ["Stage", "StageContext", "StageOutput", "StageRecord", "RunReport", "run_pipeline",
+           "serial_map", "RecordingManifest", "manifest_values", "check_generation", "GenerationCheck", "json_safe"]
 
 log = logging.getLogger(__name__)
 
@@ -161,7 +173,41 @@ def _cached(path: Path, key: str, manifest: Manifest) -> StageRecord | None:
         if not p.exists() or sha256_file(p) != info["sha256"]:
             return None
         files[name] = p
-    return StageRecord(rec["stage"], key, files, rec.get("summary", {}), "cached", 0.0, rec.get("reason", ""))
+    return StageRecord(rec["stage"], key, files, rec.get("summary", {}), "cached", 0.0, rec.get("reason", ""),
+                       int(rec.get("generation", 0)))
+
+
+@dataclass
+class _Generation:
+    """The generation of ``out/`` this run writes; begun at the first write, so a run with nothing to do marks nothing."""
+
+    out_dir: Path
+    pipeline: str
+    stages: tuple[str, ...]
+    number: int | None = None
+
+    def begin(self) -> int:
+        if self.number is None:
+            self.number = begin_generation(self.out_dir, self.pipeline, self.stages)
+        return self.number
+
+
+def _typed_params(pipeline: Pipeline, table: Mapping[str, Stage], from_stage: str | None,
+                  only: str | None) -> dict[str, Any]:
+    """Check the pipeline against the table and the flags; each stage's parameters as its dataclass."""
+    for name in pipeline.stages:
+        if name not in table:
+            raise ManifestError("pipeline.stages", f"known stage names ({', '.join(sorted(table))})", name,
+                                pipeline.path)
+    for flag, val in (("--from", from_stage), ("--only", only)):
+        if val is not None and val not in pipeline.stages:
+            raise ManifestError(flag, f"a stage of {pipeline.name} ({', '.join(pipeline.stages)})", val)
+    for name in pipeline.params:
+        if name not in pipeline.stages:
+            raise ManifestError(f"params.{name}", f"a stage of {pipeline.name} ({', '.join(pipeline.stages)})",
+                                name, pipeline.path)
+    return {name: parse_params(table[name].params, pipeline.params.get(name), where=pipeline.path,
+                               prefix=f"params.{name}") for name in pipeline.stages}
 
 
 def run_pipeline(
@@ -173,72 +219,74 @@ def run_pipeline(
     only: str | None = None,
     progress: ProgressFn | None = None,
     announce: Callable[[str], None] | None = None,
-    map_fn: Callable[[Callable[..., Any], Sequence[Any]], list[Any]] = serial_map,
-    table: Mapping[str, Stage] = STAGES,
+    map_fn: MapFn = serial_map,
+    table: Mapping[str, Stage] | None = None,
 ) -> RunReport:
     """Run ``pipeline`` on a trial; returns what ran, what was cached, what was skipped.
 
     ``map_fn`` runs the independent pieces inside a stage (see :class:`StageContext`);
-    ``table`` is where stage names are looked up (:data:`trialproc.runner.table.STAGES`).
+    ``table`` is where stage names are looked up (default :data:`trialproc.runner.table.STAGES`).
+    The outputs of the run become valid together: see :mod:`trialproc.runner.generation`.
     """
-    for name in pipeline.stages:
-        if name not in table:
-            raise ManifestError("pipeline.stages", f"known stage names ({', '.join(sorted(table))})", name)
-    for flag, val in (("--from", from_stage), ("--only", only)):
-        if val is not None and val not in pipeline.stages:
-            raise ManifestError(flag, f"a stage of {pipeline.name} ({', '.join(pipeline.stages)})", val)
-    for name in pipeline.params:
-        if name not in pipeline.stages:
-            raise ManifestError(f"params.{name}", f"a stage of {pipeline.name} ({', '.join(pipeline.stages)})",
-                                name, pipeline.path)
-    typed = {name: parse_params(table[name].params, pipeline.params.get(name), where=pipeline.path,
-                                prefix=f"params.{name}") for name in pipeline.stages}
+    if table is None:
+        from .table import STAGES as table
+    typed = _typed_params(pipeline, table, from_stage, only)
     forced_from = pipeline.stages.index(from_stage) if from_stage else None
     out = manifest.out_dir
     (out / "cache").mkdir(parents=True, exist_ok=True)
+    gen = _Generation(out, pipeline.name, pipeline.stages)
     records: dict[str, StageRecord] = {}
     for i, name in enumerate(pipeline.stages):
         stage = table[name]
-        params = typed[name]
-        key = _stage_key(stage, manifest, params, records)
-        cache_file = out / "cache" / f"{name}.json"
+        key = _stage_key(stage, manifest, typed[name], records)
         reason = stage.skip(manifest)
         if reason is not None:
             records[name] = StageRecord(name, key, {}, {}, "skipped", 0.0, reason)
             continue
+        cache_file = out / "cache" / f"{name}.json"
         must_run = force or (forced_from is not None and i >= forced_from) or only == name
         hit = None if must_run else _cached(cache_file, key, manifest)
-        if hit is not None or (only is not None and only != name):
-            if hit is None:
-                hit = _cached_any(cache_file, name)
+        if hit is None and only is not None and only != name:
+            hit = _cached_any(cache_file, name)
             if hit is None:
                 raise ProcessingError(f"stage {name} has no earlier output; run without --only first")
-            records[name] = hit
-            continue
-        if announce:
-            announce(f"stage {name} ...")
-        t0 = time.perf_counter()
-        try:
-            view = RecordingManifest(manifest)
-            res = stage.run(StageContext(view, params, dict(records), progress, map_fn))  # type: ignore[arg-type]
-        except TrialprocError as err:
-            err.args = (f"stage {name} failed: {err}; earlier outputs are intact, resume with "
-                        f"'trialproc process {manifest.root} --from {name}'",)
-            raise
-        dt = time.perf_counter() - t0
-        res.summary = json_safe(res.summary)
-        rec = StageRecord(name, key, res.files, res.summary, "ran", dt)
-        write_json_atomic(cache_file, {
-            "stage": name,
-            "key": key,
-            "summary": res.summary,
-            "manifest": manifest_values(manifest, view.read),
-            "files": {n: {"path": str(p.relative_to(out)), "sha256": sha256_file(p)} for n, p in res.files.items()},
-        })
-        records[name] = rec
+        if hit is None:
+            view = cast(Manifest, RecordingManifest(manifest))
+            hit = _run_stage(stage, key, manifest, gen, StageContext(view, typed[name], dict(records), progress,
+                                                                     map_fn), announce)
+        records[name] = hit
     report = RunReport(manifest.trial.id, list(records.values()))
-    _write_trial_records(manifest, pipeline, report)
+    _finish(manifest, pipeline, typed, report, gen)
     return report
+
+
+def _run_stage(stage: Stage, key: str, manifest: Manifest, gen: _Generation, ctx: StageContext,
+               announce: Callable[[str], None] | None) -> StageRecord:
+    """Run one stage and write its cache record (after marking ``out/`` as being rewritten)."""
+    number = gen.begin()
+    if announce:
+        announce(f"stage {stage.name} ...")
+    t0 = time.perf_counter()
+    try:
+        res = stage.run(ctx)
+    except TrialprocError as err:
+        err.args = (f"stage {stage.name} failed: {err}; earlier outputs are intact, resume with "
+                    f"'trialproc process {manifest.root} --from {stage.name}'",)
+        raise
+    dt = time.perf_counter() - t0
+    summary = json_safe(res.summary)
+    out = manifest.out_dir
+    view: Any = ctx.manifest
+    read: set[str] = view.read if isinstance(view, RecordingManifest) else set()
+    write_json_atomic(out / "cache" / f"{stage.name}.json", {
+        "stage": stage.name,
+        "key": key,
+        "generation": number,
+        "summary": summary,
+        "manifest": manifest_values(manifest, read),
+        "files": {n: {"path": str(p.relative_to(out)), "sha256": sha256_file(p)} for n, p in res.files.items()},
+    })
+    return StageRecord(stage.name, key, dict(res.files), summary, "ran", dt, "", number)
 
 
 def json_safe(obj: Any) -> Any:
@@ -262,32 +310,64 @@ def json_safe(obj: Any) -> Any:
 
 def _cached_any(path: Path, name: str) -> StageRecord | None:
     """The last record of a stage regardless of key (for ``--only`` of a later stage)."""
-    if not path.exists():
+    try:
+        rec = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError):
         return None
-    rec = json.loads(path.read_text())
     files = {n: path.parent.parent / i["path"] for n, i in rec.get("files", {}).items()}
-    return StageRecord(name, rec["key"], files, rec.get("summary", {}), "cached")
+    return StageRecord(name, rec["key"], files, rec.get("summary", {}), "cached", 0.0, rec.get("reason", ""),
+                       int(rec.get("generation", 0)))
 
 
-def _write_trial_records(manifest: Manifest, pipeline: Pipeline, report: RunReport) -> None:
+def _finish(manifest: Manifest, pipeline: Pipeline, typed: Mapping[str, Any], report: RunReport,
+            gen: _Generation) -> None:
+    """Write ``summary.json`` and ``provenance.json``, then complete the generation (``generation.json`` last).
+
+    When no stage ran and ``out/`` already holds exactly this set as a complete generation, nothing is written.
+    """
     out = manifest.out_dir
-    summary = {r.name: dict(r.summary) for r in report.records if r.status != "skipped"}
+    cur = read_generation(out)
+    if gen.number is None and cur is not None and cur.get("complete") is True:
+        number = int(cur["generation"])
+        texts = _trial_records(manifest, pipeline, typed, report, number)
+        if all(_holds(out / n, t) for n, t in texts.items()) and cur == complete_record(
+                out, number, pipeline.name, report.records, [out / n for n in texts]):
+            return
+    number = gen.begin()
+    texts = _trial_records(manifest, pipeline, typed, report, number)
+    for n, t in texts.items():
+        if not _holds(out / n, t):
+            write_text_atomic(out / n, t)
+    write_generation(out, complete_record(out, number, pipeline.name, report.records, [out / n for n in texts]))
+
+
+def _holds(path: Path, text: str) -> bool:
+    try:
+        return path.read_text(encoding="utf-8") == text
+    except OSError:
+        return False
+
+
+def _trial_records(manifest: Manifest, pipeline: Pipeline, typed: Mapping[str, Any], report: RunReport,
+                   generation: int) -> dict[str, str]:
+    """The text of ``summary.json`` and ``provenance.json`` for this run."""
+    summary: dict[str, Any] = {r.name: dict(r.summary) for r in report.records if r.status != "skipped"}
     summary["_run"] = {
         "trial": manifest.trial.id,
         "pipeline": pipeline.name,
+        "generation": generation,
         "stages": {r.name: ({"status": "skipped", "reason": r.reason} if r.status == "skipped" else {"status": "done"})
                    for r in report.records},
     }
-    _write_if_changed(out / "summary.json", summary)
     prov = {
         "trial": manifest.trial.id,
+        "generation": generation,
         "trialproc_version": __version__,
         "python": sys.version.split()[0],
         "platform": platform.platform(terse=True),
         "packages": _package_versions(),
         "pipeline": {"name": pipeline.name, "stages": list(pipeline.stages),
-                     "params": {n: params_to_dict(parse_params(STAGES[n].params, pipeline.params.get(n)))
-                                for n in pipeline.stages}},
+                     "params": {n: params_to_dict(typed[n]) for n in pipeline.stages}},
         "manifest": json.loads(json.dumps(manifest.raw, default=str)),
         "inputs": {
             str(p.relative_to(manifest.root)): {"sha256": sha256_file(p), "bytes": p.stat().st_size}
@@ -295,15 +375,11 @@ def _write_trial_records(manifest: Manifest, pipeline: Pipeline, report: RunRepo
         },
         "stage_keys": {r.name: r.key for r in report.records},
     }
-    _write_if_changed(out / "provenance.json", prov)
+    return {"summary.json": _json_text(summary), "provenance.json": _json_text(prov)}
 
 
-def _write_if_changed(path: Path, obj: Any) -> None:
-    """Write JSON atomically unless the file already holds exactly that (a no-op rerun writes nothing)."""
-    text = json.dumps(obj, indent=2, sort_keys=True, default=str, allow_nan=False) + "\n"
-    if path.exists() and path.read_text() == text:
-        return
-    write_json_atomic(path, json.loads(text))
+def _json_text(obj: Any) -> str:
+    return json.dumps(obj, indent=2, sort_keys=True, default=str, allow_nan=False) + "\n"
 
 
 def _package_versions() -> dict[str, str]:

@@ -9,11 +9,9 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ManifestError, MissingInputError
+from ..resources import pipeline_dir
 
-__all__ = ["Pipeline", "load_pipeline", "PIPELINE_DIR"]
-
-#: the repository's pipelines/ folder
-PIPELINE_DIR = Path(__file__).resolve().parents[2] / "pipelines"
+__all__ = ["Pipeline", "load_pipeline"]
 
 
 @dataclass(frozen=True)
@@ -26,18 +24,14 @@ class Pipeline:
     description: str = ""
     path: Path | None = None
 
-    def stage_params(self, stage: str) -> dict[str, Any]:
-        """Default parameters of one stage (a copy)."""
-        return dict(self.params.get(stage, {}))
-
 
 def load_pipeline(name_or_path: str | Path) -> Pipeline:
-    """Load ``pipelines/<name>.toml`` (or a path to a pipeline file)."""
+    """Load a shipped pipeline by name (:func:`trialproc.resources.pipeline_dir`), or a pipeline file by path."""
     p = Path(name_or_path)
     if p.suffix != ".toml":
-        p = PIPELINE_DIR / f"{name_or_path}.toml"
+        p = pipeline_dir() / f"{name_or_path}.toml"
     if not p.exists():
-        known = sorted(x.stem for x in PIPELINE_DIR.glob("*.toml"))
+        known = sorted(x.stem for x in pipeline_dir().glob("*.toml"))
         raise MissingInputError(p, f"trial.pipeline (known pipelines: {', '.join(known)})")
     doc = tomllib.loads(p.read_text(encoding="utf-8"))
     head = doc.get("pipeline", {})

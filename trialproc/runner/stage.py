@@ -65,6 +65,8 @@ class StageRecord:
     status: str  # "ran" | "cached" | "skipped"
     seconds: float = 0.0
     reason: str = ""
+    #: the generation of ``out/`` its files were written in (:mod:`trialproc.runner.generation`); 0: unknown
+    generation: int = 0
 
 
 def serial_map(fn: Callable[..., Any], items: Sequence[Any]) -> list[Any]:
