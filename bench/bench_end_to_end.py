@@ -29,9 +29,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from trialproc.manifest import load_manifest  # noqa: E402
-from trialproc.runner import load_pipeline, run_pipeline  # noqa: E402
 from trialproc.runner.campaign import ProcessMap  # noqa: E402
-from trialproc.runner.core import serial_map  # noqa: E402
+from trialproc.runner.core import run_pipeline, serial_map  # noqa: E402
+from trialproc.runner.pipeline import load_pipeline  # noqa: E402
 
 WORK = ROOT / "bench" / "_work"
 

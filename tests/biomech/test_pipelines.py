@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from trialproc.biomech.angles import check_inverted_pendulum, gamma_from_led
-from trialproc.runner import load_pipeline
+from trialproc.runner.pipeline import load_pipeline
 from trialproc.runner.stage import parse_params
 from trialproc.runner.table import STAGES
 

@@ -29,7 +29,8 @@ from trialproc.cli import main
 from trialproc.errors import InputError, MissingInputError, ParameterError
 from trialproc.manifest import load_manifest
 from trialproc.runner import campaign as cp
-from trialproc.runner import load_pipeline, run_pipeline
+from trialproc.runner.core import run_pipeline
+from trialproc.runner.pipeline import load_pipeline
 from trialproc.runner.campaign import (
     ProcessMap,
     TrialOutcome,

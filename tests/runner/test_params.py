@@ -22,7 +22,8 @@ import pytest
 from trialproc.errors import ManifestError
 from trialproc.manifest import load_manifest, parse_manifest
 from trialproc.resources import pipeline_dir
-from trialproc.runner import load_pipeline, run_pipeline
+from trialproc.runner.core import run_pipeline
+from trialproc.runner.pipeline import load_pipeline
 from trialproc.runner.stage import NoParams, parse_params, params_to_dict
 from trialproc.runner.table import STAGES
 

@@ -12,8 +12,9 @@ import pytest
 from trialproc.errors import ManifestError, ProcessingError
 from trialproc.io.atomic import write_text_atomic
 from trialproc.manifest import load_manifest
-from trialproc.runner import Pipeline, Stage, StageContext, StageOutput, load_pipeline, run_pipeline
-from trialproc.runner.core import RunReport, check_generation
+from trialproc.runner.core import RunReport, check_generation, run_pipeline
+from trialproc.runner.pipeline import Pipeline, load_pipeline
+from trialproc.runner.stage import Stage, StageContext, StageOutput
 
 CALLS: list[str] = []
 

@@ -20,7 +20,8 @@ def register(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..manifest import load_manifest
     from ..progress import ProgressBar
-    from ..runner import load_pipeline, run_pipeline
+    from ..runner.core import run_pipeline
+    from ..runner.pipeline import load_pipeline
 
     manifest = load_manifest(args.trial_dir)
     pipeline = load_pipeline(args.pipeline or manifest.trial.pipeline)

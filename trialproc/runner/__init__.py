@@ -1,6 +1,13 @@
-"""Stage registry, input/parameter hashing, the ``out/`` cache and provenance."""
+"""The stage runner: pipelines, the stage contract, the ``out/`` cache and its generations, campaigns.
 
-from .core import RunReport, Stage, StageContext, StageOutput, run_pipeline
-from .pipeline import Pipeline, load_pipeline
+Import what you need from its modules: :mod:`trialproc.runner.core`
+(``run_pipeline``, ``check_generation``), :mod:`trialproc.runner.pipeline`
+(``load_pipeline``), :mod:`trialproc.runner.stage` (the contract a stage
+driver implements), :mod:`trialproc.runner.campaign`.
 
-__all__ = ["run_pipeline", "RunReport", "Stage", "StageContext", "StageOutput", "Pipeline", "load_pipeline"]
+This package's ``__init__`` imports nothing on purpose: every stage driver
+imports :mod:`trialproc.runner.stage`, which runs this file first, so whatever
+it imported would be part of every stage's code (and cache key).
+"""
+
+__all__: list[str] = []
