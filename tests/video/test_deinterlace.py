@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from trialproc.errors import ParameterError
-from trialproc.io.video import Field
 from trialproc.synth.render import Background, Blob, FieldRenderer, render_chessboard
 from trialproc.video.deinterlace import (
     deinterlace_ela,
@@ -15,6 +14,7 @@ from trialproc.video.deinterlace import (
     iter_deinterlaced,
     psnr,
 )
+from trialproc.video.fields import Field
 
 
 def _scene(t: float) -> tuple[Blob, ...]:

@@ -1,6 +1,8 @@
-"""Field order: from the flags and from the content, on every kind of test clip."""
+"""Field order: from the flags and from the content, on every kind of test clip; fields woven back."""
 
 from __future__ import annotations
+
+from itertools import islice
 
 import numpy as np
 import pytest
@@ -8,7 +10,8 @@ import pytest
 from trialproc.errors import ParameterError
 from trialproc.io.video import iter_fields, probe_video
 from trialproc.synth.render import Background, Blob, FieldRenderer, FieldScene, render_video
-from trialproc.video.fields import comb_energy, detect_field_order, split_fields, weave_fields
+from trialproc.video.fields import Field, comb_energy, detect_field_order, split_fields, weave_field_pair, weave_fields
+from trialproc.video.order import FieldOrder, decide_field_order, order_from_pictures
 
 pytestmark = pytest.mark.video
 
@@ -27,10 +30,16 @@ def test_content_shows_the_field_order_of_every_clip(make_clip, order, ext) -> N
     res = detect_field_order(_frames(path, order)[:12])
     assert res.order == order and res.confident
     assert res.ratio > 1.15
-    # auto: the flags where there are some, the content for Motion-JPEG; both give the truth
+    # the reader follows the flags where there are some, and takes the top field first where there are none
+    info = probe_video(path)
+    assert info.field_order == (order if ext != ".avi" else "unknown")
     first = next(iter_fields(path, field_order="auto"))
-    assert first.parity == (0 if order == "tff" else 1)
-    assert probe_video(path).field_order == (order if ext != ".avi" else "unknown")
+    assert first.parity == (0 if order == "tff" or ext == ".avi" else 1)
+    # the decision: the flags where there are some, the content for Motion-JPEG; both give the truth
+    pictures = order_from_pictures(list(islice(iter_fields(path, field_order="auto"), 24)))
+    assert pictures is not None and pictures.order == order and pictures.confident and pictures.n_frames == 12
+    got = decide_field_order("auto", container=info.field_order, pictures=pictures)
+    assert got == FieldOrder(order, "container" if ext != ".avi" else "pictures")
 
 
 @pytest.mark.parametrize(("order", "ext"), [("tff", ".avi"), ("bff", ".mp4")])
@@ -79,3 +88,64 @@ def test_split_weave_comb() -> None:
         detect_field_order([f])
     with pytest.raises(ParameterError, match="frames: all frames must have the same shape"):
         detect_field_order([f, f[:4]])
+
+
+def _field(frame: np.ndarray, parity: int, *, row0: int | None = None, col0: int = 0, frame_index: int = 0) -> Field:
+    """The field of ``frame`` (full-frame rows from ``row0``) as a reader yields it."""
+    r0 = parity if row0 is None else row0
+    return Field(frame[r0::2, col0:], 0.0, parity, parity, frame_index, r0, col0)
+
+
+def test_a_pair_of_fields_weaves_back_into_its_frame() -> None:
+    f = np.arange(80, dtype=np.uint8).reshape(10, 8)
+    top, bottom = _field(f, 0), _field(f, 1)
+    np.testing.assert_array_equal(weave_field_pair(top, bottom), f)
+    np.testing.assert_array_equal(weave_field_pair(bottom, top), f)  # either order
+    # a ROI from odd row 3: the bottom field starts above the top one; the result starts at row 4
+    roi_top, roi_bottom = _field(f, 0, row0=4, col0=2), _field(f, 1, row0=3, col0=2)
+    np.testing.assert_array_equal(weave_field_pair(roi_bottom, roi_top), f[4:10, 2:])
+    # an odd number of rows: the longer field is cut to the shorter
+    g = f[:9]
+    np.testing.assert_array_equal(weave_field_pair(_field(g, 0), _field(g, 1)), g[:8])
+
+
+def test_fields_that_are_not_a_pair_are_refused() -> None:
+    f = np.zeros((8, 6), np.uint8)
+    with pytest.raises(ParameterError, match="b: must be the other field of frame 0 .*got parity 0 of frame 0"):
+        weave_field_pair(_field(f, 0), _field(f, 0))
+    with pytest.raises(ParameterError, match="b: must be the other field of frame 0 .*got parity 1 of frame 3"):
+        weave_field_pair(_field(f, 0), _field(f, 1, frame_index=3))
+    with pytest.raises(ParameterError, match=r"b: must cover the same columns as the other field \(0 \+ 6\), got 2"):
+        weave_field_pair(_field(f, 0), _field(f, 1, col0=2))
+
+
+def test_the_video_modules_import_no_reader_and_form_no_cycle() -> None:
+    """``Field`` lives in ``video/``: the reader depends on the domain's types, never the other way round."""
+    from trialproc.runner.hashing import module_imports
+
+    mods = ["trialproc.io.video", "trialproc.video.fields", "trialproc.video.led", "trialproc.video.order",
+            "trialproc.video.pipeline", "trialproc.video.deinterlace"]
+    packages = {"trialproc", "trialproc.io", "trialproc.video"}  # a parent package is no dependency of its own
+    graph: dict[str, set[str]] = {}
+    todo = list(mods)
+    while todo:  # everything these modules reach
+        m = todo.pop()
+        if m not in graph:
+            graph[m] = {d for d in module_imports(m) if d not in packages and d != m}
+            todo += graph[m]
+    for m in mods[1:]:
+        assert not any(d.startswith("trialproc.io") for d in graph[m]), m
+    assert "trialproc.video.fields" in graph["trialproc.io.video"]
+    assert graph["trialproc.video.fields"] <= {"trialproc._check", "trialproc.errors"}
+    done: set[str] = set()
+
+    def visit(m: str, path: tuple[str, ...]) -> None:
+        assert m not in path, " -> ".join((*path, m))
+        if m in done:
+            return
+        for d in graph[m]:
+            visit(d, (*path, m))
+        done.add(m)
+
+    for m in mods:
+        visit(m, ())

@@ -10,9 +10,10 @@ import pytest
 
 from trialproc.errors import FormatError, ParameterError
 from trialproc.io.streams import read_stream, write_stream
-from trialproc.io.video import Field, iter_fields, png_writer
+from trialproc.io.video import iter_fields, png_writer
 from trialproc.synth.render import Background, Blob, FieldRenderer, Streak, lit_fraction
 from trialproc.testing import check_stream_contract
+from trialproc.video.fields import Field
 from trialproc.video.led import (
     FLAG_AMBIGUOUS,
     FLAG_LOST,
@@ -53,7 +54,7 @@ def test_centroid_is_sub_pixel_on_well_exposed_fields(rng) -> None:
 @pytest.mark.parametrize(("order", "ext"), [("tff", ".mp4"), ("bff", ".avi"), ("bff", ".mts")])
 def test_moving_led_through_encoded_video(make_clip, order, ext) -> None:
     path, truth = make_clip("led", order, ext)
-    track, dmg = track_leds(iter_fields(path), source="cam1")
+    track, dmg = track_leds(iter_fields(path, field_order=order), source="cam1")
     full = truth[:, 2] >= 1.0
     assert np.array_equal(track.on, truth[:, 2] > 0)  # every lit field found, none invented
     ok = full & track.on
@@ -75,7 +76,11 @@ def test_moving_led_through_encoded_video(make_clip, order, ext) -> None:
 def test_sub_field_onset_and_offset_from_partial_exposure(phase: float) -> None:
     r = FieldRenderer(120, 160, Background(level=30), noise_sigma=1.5, seed=12)
     t_on, t_off = 0.2 + phase * 0.02, 0.61 + (1 - phase) * 0.02
-    blobs = lambda t: (Blob(80.2, 60.7, 4.0, 170, exposure=f),) if (f := lit_fraction(t, [(t_on, t_off)])) > 0 else ()  # noqa: E731
+
+    def blobs(t: float) -> tuple[Blob, ...]:
+        f = lit_fraction(t, [(t_on, t_off)])
+        return (Blob(80.2, 60.7, 4.0, 170, exposure=f),) if f > 0 else ()
+
     track, _ = track_leds(_fields(r, blobs, 50))
     assert track.onsets[0] == pytest.approx(t_on, abs=1e-3)
     assert track.offsets[0] == pytest.approx(t_off, abs=1e-3)

@@ -36,18 +36,23 @@ def test_probe_sample_aspect_ratio_of_anamorphic_video(tmp_path: Path) -> None:
     assert info.display_width == 192
 
 
-def test_fields_carry_their_own_instants_parity_and_stored_luma(make_clip) -> None:
-    for order, ext in (("tff", ".mp4"), ("bff", ".avi")):
-        path, _ = make_clip("io", order, ext, n_fields=20)
-        fields = [(f.t, f.parity, f.data.copy(), f.row0) for f in iter_fields(path, field_order="auto")]
-        assert len(fields) == 20
-        t = np.array([f[0] for f in fields]) - fields[0][0]
-        np.testing.assert_allclose(t, 0.02 * np.arange(20), atol=1e-9)  # second field 20 ms after the first
-        first = 0 if order == "tff" else 1
-        assert [f[1] for f in fields[:4]] == [first, 1 - first, first, 1 - first]
-        assert [f[3] for f in fields[:2]] == [first, 1 - first]
-        # luma as stored: the background level 40 stays 40 (no 16-235 stretch)
-        assert np.median(fields[0][2]) == pytest.approx(40, abs=2)
+@pytest.mark.parametrize(("order", "ext", "setting", "first"), [
+    ("tff", ".mp4", "auto", 0), ("bff", ".mp4", "auto", 1),  # auto: as the file flags it
+    ("bff", ".avi", "auto", 0),  # no flags (Motion-JPEG): top first; the order is decided in video/order.py
+    ("bff", ".avi", "bff", 1), ("tff", ".mp4", "bff", 1),  # told: as told, whatever the flags say
+])  # fmt: skip
+def test_fields_carry_their_own_instants_parity_and_stored_luma(make_clip, order, ext, setting, first) -> None:
+    path, _ = make_clip("io", order, ext, n_fields=20)
+    fields = [(f.t, f.parity, f.data.copy(), f.row0, f.index, f.frame_index)
+              for f in iter_fields(path, field_order=setting)]
+    assert len(fields) == 20
+    t = np.array([f[0] for f in fields]) - fields[0][0]
+    np.testing.assert_allclose(t, 0.02 * np.arange(20), atol=1e-9)  # second field 20 ms after the first
+    assert [f[1] for f in fields[:4]] == [first, 1 - first, first, 1 - first]
+    assert [f[3] for f in fields[:2]] == [first, 1 - first]
+    assert [f[4] for f in fields] == list(range(20)) and [f[5] for f in fields] == [k // 2 for k in range(20)]
+    # luma as stored: the background level 40 stays 40 (no 16-235 stretch)
+    assert np.median(fields[0][2]) == pytest.approx(40, abs=2)
 
 
 def test_rendered_frames_survive_the_round_trip(tmp_path: Path) -> None:

@@ -12,6 +12,10 @@ second's is half a frame period later (20 ms at 50i, thesis 5.3.2 b). A field
 of parity ``p`` holds frame rows ``p, p + 2, ...``; with a region of interest
 the field's ``row0``/``col0`` say where its first sample sits in the frame,
 so full-frame coordinates are ``row = row0 + 2 * k`` and ``col = col0 + j``.
+The fields are :class:`trialproc.video.fields.Field` (a domain type that
+imports nothing from here). The reader takes the fields in the order it is
+told, or the one the file flags; it never guesses: the order as a fact about
+the pictures is decided in :mod:`trialproc.video.order`.
 
 Writers: Motion-JPEG AVI through OpenCV's ``VideoWriter``, interlaced H.264
 (MP4, MPEG-TS/.mts, Matroska) through the ffmpeg binary of imageio-ffmpeg, fed
@@ -36,11 +40,11 @@ from .._check import check_option, check_positive
 from ..errors import FormatError, MissingInputError, ParameterError, ProcessingError
 from ..progress import ProgressFn, report
 from ..types import DamageCounter
+from ..video.fields import Field
 from .atomic import atomic_path, write_bytes_atomic
 
 __all__ = [
     "VideoInfo",
-    "Field",
     "probe_video",
     "iter_fields",
     "write_video_mjpeg",
@@ -62,8 +66,9 @@ class VideoInfo:
     """What a video file says about itself.
 
     ``field_order`` is the container's/codec's claim (``"tff"``, ``"bff"``,
-    ``"progressive"`` or ``"unknown"``), not a measurement; see
-    :func:`trialproc.video.fields.detect_field_order` for that. ``n_frames`` is
+    ``"progressive"`` or ``"unknown"``), not a measurement; the order is
+    decided from it, the pictures and the LED path by
+    :func:`trialproc.video.order.decide_field_order`. ``n_frames`` is
     the declared frame count (None when the container does not say).
     ``sample_aspect_ratio`` is the pixel aspect (4/3 for AVCHD 1440x1080 that
     displays as 1920x1080); ``display_width`` applies it.
@@ -91,36 +96,6 @@ class VideoInfo:
     def field_period_s(self) -> float:
         """Time between the two fields of a frame (half a frame period)."""
         return 0.5 / self.frame_rate
-
-
-@dataclass(frozen=True)
-class Field:
-    """One field of an interlaced frame, luma as stored.
-
-    Parameters
-    ----------
-    data : ndarray of uint8, shape (n_rows, n_cols)
-        Field rows (every other frame row), possibly cropped to a ROI; may be a
-        strided view into the decoder's buffer, valid until the next field.
-    t : float
-        Instant of the field, device (camera) clock, seconds.
-    parity : int
-        0 for the top field (even frame rows), 1 for the bottom field.
-    index : int
-        Field number from the start of the file (0, 1, 2 ...).
-    frame_index : int
-        Decoded frame the field came from.
-    row0, col0 : int
-        Frame row/column of ``data[0, 0]`` (``row0 % 2 == parity``).
-    """
-
-    data: NDArray[np.uint8]
-    t: float
-    parity: int
-    index: int
-    frame_index: int
-    row0: int = 0
-    col0: int = 0
 
 
 def _require(path: str | Path) -> Path:
@@ -234,8 +209,8 @@ def _luma(frame: Any) -> NDArray[np.uint8]:
     return np.asarray(frame.to_ndarray(format="gray"), dtype=np.uint8)
 
 
-def _decode_av(path: Path, threads: int) -> Iterator[tuple[NDArray[np.uint8], float, str]]:
-    """Yield (luma, time_s, field order flag) per decoded frame.
+def _decode_av(path: Path, threads: int) -> Iterator[tuple[NDArray[np.uint8], float]]:
+    """Yield (luma, time_s) per decoded frame.
 
     More than one thread (or 0, FFmpeg's choice) means frame threading: the
     camcorder/x264 streams hold one slice per frame, so slice threading (PyAV's
@@ -256,18 +231,14 @@ def _decode_av(path: Path, threads: int) -> Iterator[tuple[NDArray[np.uint8], fl
             for frame in container.decode(s):
                 pts = frame.pts if frame.pts is not None else frame.dts
                 t = float(pts * tb) if pts is not None else float("nan")
-                order = "unknown"
-                if frame.interlaced_frame:
-                    order = _AV_FIELD_ORDER.get(int(getattr(s.codec_context, "field_order", 0) or 0), "unknown")
-                    order = order if order in ("tff", "bff") else "tff"
-                yield _luma(frame), t, order
+                yield _luma(frame), t
         except av.error.FFmpegError as err:
             log.warning("%s: decoding stopped early: %s", path, err)
     finally:
         container.close()
 
 
-def _decode_cv2(path: Path) -> Iterator[tuple[NDArray[np.uint8], float, str]]:
+def _decode_cv2(path: Path) -> Iterator[tuple[NDArray[np.uint8], float]]:
     import cv2
 
     cap = cv2.VideoCapture(str(path))
@@ -280,7 +251,7 @@ def _decode_cv2(path: Path) -> Iterator[tuple[NDArray[np.uint8], float, str]]:
                 return
             t = float(cap.get(cv2.CAP_PROP_POS_MSEC)) / 1e3
             gray = img if img.ndim == 2 else cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
-            yield np.asarray(gray, dtype=np.uint8), t, "unknown"
+            yield np.asarray(gray, dtype=np.uint8), t
     finally:
         cap.release()
 
@@ -305,7 +276,6 @@ def iter_fields(
     expected_duration_s: float | None = None,
     backend: str = "auto",
     threads: int = 1,
-    detect_frames: int = 12,
 ) -> Iterator[Field]:
     """Yield the fields of a video one at a time, in temporal order.
 
@@ -314,10 +284,12 @@ def iter_fields(
     path : path-like
         The video.
     field_order : {"auto", "tff", "bff"}
-        ``"auto"`` trusts the codec's interlace flags, and when the file has
-        none (Motion-JPEG, progressive-coded files) measures the order from the
-        content of the first ``detect_frames`` frames
-        (:func:`trialproc.video.fields.detect_field_order`).
+        Which field of each frame comes first. ``"auto"`` reads them as the
+        file's interlace flags say (:attr:`VideoInfo.field_order`), top first
+        when it has none (Motion-JPEG, progressive-coded files). What the
+        pictures and the LED say about the order is decided by
+        :func:`trialproc.video.order.decide_field_order`, which re-stamps the
+        fields (:func:`trialproc.video.order.fields_in_order`).
     roi : (x0, y0, width, height), optional
         Frame pixels to keep; each field keeps its own rows of it.
     progress : ProgressFn, optional
@@ -336,13 +308,12 @@ def iter_fields(
         Decoder; ``"auto"`` is PyAV with OpenCV as the fallback.
     threads : int
         Decoder threads (1: run one process per camera instead).
-    detect_frames : int
-        Frames buffered for content-based field-order detection.
 
     Yields
     ------
     Field
-        ``data`` may be a view into the decoder's buffer: copy it to keep it.
+        Two per frame, one after the other; ``data`` may be a view into the
+        decoder's buffer: copy it to keep it past the next frame.
 
     Raises
     ------
@@ -362,19 +333,13 @@ def iter_fields(
     label = f"decode {p.name}"
 
     order = field_order
-    head: list[tuple[NDArray[np.uint8], float, str]] = []
     if order == "auto":
-        for item in frames:
-            head.append((item[0].copy(), item[1], item[2]))
-            if item[2] in ("tff", "bff") or len(head) >= detect_frames:
-                break
-        order = _resolve_order(p, head)
-    stream = _chain(head, frames)
+        order = info.field_order if info.field_order in ("tff", "bff") else "tff"
 
     n_frames = 0
     prev_t: float | None = None
     last_t = float("nan")
-    for i_dec, (luma, t, _flag) in enumerate(stream):
+    for i_dec, (luma, t) in enumerate(frames):
         if prev_t is not None and np.isfinite(t):
             d = t - prev_t
             if d <= 0.25 * nominal:
@@ -401,21 +366,6 @@ def iter_fields(
 def _chain(head: list[Any], rest: Iterator[Any]) -> Iterator[Any]:
     yield from head
     yield from rest
-
-
-def _resolve_order(p: Path, head: list[tuple[NDArray[np.uint8], float, str]]) -> str:
-    if not head:
-        raise FormatError(p, None, "video holds no decodable frame", _HINT)
-    flag = head[-1][2]
-    if flag in ("tff", "bff"):
-        return flag
-    from ..video.fields import detect_field_order
-
-    res = detect_field_order([f[0] for f in head])
-    if not res.confident:
-        log.warning("%s: no interlace flags and the content does not show the field order; assuming tff", p)
-        return "tff"
-    return res.order
 
 
 def _damage(dmg: DamageCounter, p: Path, strict: bool, kind: str, frame: int, n: int, what: str) -> None:

@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 
 from .._check import check_option, check_positive
 from ..errors import ParameterError
-from ..io.video import Field
+from .fields import Field
 
 __all__ = ["deinterlace_linear", "deinterlace_ela", "deinterlace_motion", "iter_deinterlaced", "psnr"]
 

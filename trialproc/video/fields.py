@@ -16,6 +16,11 @@ the other that surround it; it is symmetric in the two fields, so a static
 scene (and the half-line offset of the two fields) weighs both orders alike.
 Each parity's per-pixel temporal median (the static scene) is removed first,
 so texture and sensor noise do not dilute the contrast between the orders.
+
+:class:`Field` is the unit every reader yields and every measurement takes;
+it is defined here, not in :mod:`trialproc.io`, so that the readers depend on
+the domain's data types and never the other way round. Which order the
+fields of a camera are in is decided once, in :mod:`trialproc.video.order`.
 """
 
 from __future__ import annotations
@@ -29,7 +34,39 @@ from numpy.typing import NDArray
 from .._check import check_option
 from ..errors import ParameterError
 
-__all__ = ["FieldOrderResult", "split_fields", "weave_fields", "comb_energy", "detect_field_order"]
+__all__ = ["Field", "FieldOrderResult", "split_fields", "weave_fields", "weave_field_pair", "comb_energy",
+           "detect_field_order"]
+
+
+@dataclass(frozen=True)
+class Field:
+    """One field of an interlaced frame, luma as stored.
+
+    Parameters
+    ----------
+    data : ndarray of uint8, shape (n_rows, n_cols)
+        Field rows (every other frame row), possibly cropped to a ROI; may be a
+        strided view into the decoder's buffer, valid until the next frame is
+        decoded (the two fields of one frame are valid together).
+    t : float
+        Instant of the field, device (camera) clock, seconds.
+    parity : int
+        0 for the top field (even frame rows), 1 for the bottom field.
+    index : int
+        Field number from the start of the file (0, 1, 2 ...), in temporal order.
+    frame_index : int
+        Decoded frame the field came from.
+    row0, col0 : int
+        Frame row/column of ``data[0, 0]`` (``row0 % 2 == parity``).
+    """
+
+    data: NDArray[np.uint8]
+    t: float
+    parity: int
+    index: int
+    frame_index: int
+    row0: int = 0
+    col0: int = 0
 
 
 @dataclass(frozen=True)
@@ -67,6 +104,42 @@ def weave_fields(first: NDArray[np.uint8], second: NDArray[np.uint8], *, field_o
     out = np.empty((2 * a.shape[0], a.shape[1]), dtype=a.dtype)
     top, bottom = (a, b) if field_order == "tff" else (b, a)
     out[0::2], out[1::2] = top, bottom
+    return out
+
+
+def weave_field_pair(a: Field, b: Field) -> NDArray[np.uint8]:
+    """The frame region the two fields of one frame cover, woven back, shape (2 * rows, width).
+
+    The result starts at the top field's first row, so :func:`split_fields`
+    gives back (top, bottom); with a ROI that starts on an odd frame row the
+    bottom field's first row (above the top field's) is left out, and the
+    longer field is cut to the shorter.
+
+    Parameters
+    ----------
+    a, b : Field
+        The top and the bottom field of one frame, in either order.
+
+    Returns
+    -------
+    ndarray of uint8, shape (2 * rows, width)
+
+    Raises
+    ------
+    ParameterError
+        The fields are not a top and a bottom field of the same frame and columns.
+    """
+    top, bottom = (a, b) if a.parity == 0 else (b, a)
+    if (top.parity, bottom.parity) != (0, 1) or top.frame_index != bottom.frame_index:
+        raise ParameterError("b", f"must be the other field of frame {a.frame_index} (parities {a.parity} and "
+                                  f"{1 - a.parity}), got parity {b.parity} of frame {b.frame_index}")
+    if top.col0 != bottom.col0 or top.data.shape[1] != bottom.data.shape[1]:
+        raise ParameterError("b", f"must cover the same columns as the other field ({top.col0} + "
+                                  f"{top.data.shape[1]}), got {bottom.col0} + {bottom.data.shape[1]}")
+    low = bottom.data[1:] if bottom.row0 < top.row0 else bottom.data
+    n = min(top.data.shape[0], low.shape[0])
+    out = np.empty((2 * n, top.data.shape[1]), dtype=np.uint8)
+    out[0::2], out[1::2] = top.data[:n], low[:n]
     return out
 
 

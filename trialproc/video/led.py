@@ -45,13 +45,14 @@ from numpy.typing import NDArray
 
 from .._check import check_positive
 from ..errors import FormatError, ParameterError
-from ..io.video import Field
 from ..progress import ProgressFn, report
 from ..types import Damage, DamageCounter, Stream
+from .fields import Field
 
 __all__ = [
     "LedDetection",
     "LedTrack",
+    "LedTrackOptions",
     "detect_led",
     "track_leds",
     "check_led_field_order",
@@ -68,6 +69,53 @@ FLAG_SATURATED = 1  #: the blob's peak reached the saturation level
 FLAG_PARTIAL = 2  #: the field in which the LED switched on or off
 FLAG_AMBIGUOUS = 4  #: more than one acceptable blob
 FLAG_LOST = 8  #: no LED in a field inside an on period (a dropout, counted as ``no_led``)
+
+
+@dataclass(frozen=True)
+class LedTrackOptions:
+    """The options of :func:`detect_led` and :func:`track_leds` that tune them to a camera, with their defaults.
+
+    The pipeline's ``[params.video_leds.track]`` table is one of these.
+
+    Raises
+    ------
+    ParameterError
+        A value outside its range (the message names the field).
+    """
+
+    #: code values above the local mean a candidate must reach
+    threshold: float = 40.0
+    #: half-size of the square searched around the predicted position while tracking, px
+    search_radius_px: float = 40.0
+    #: exposure time of one field, s (the camcorder's auto shutter at 50i is 1/50 s)
+    exposure_s: float = 0.02
+    #: an absence shorter than this inside an on period is a dropout, not an off/on event, fields
+    min_off_fields: int = 3
+    #: half-width of the centroid window, px (it covers the whole blob)
+    half_window_px: int = 7
+    #: largest half-maximum area of an LED, field pixels (larger blobs are lights)
+    max_area: int = 200
+    #: largest principal-axis ratio of an LED (longer blobs are reflections)
+    max_elongation: float = 2.5
+    #: code value at which a pixel counts as saturated
+    saturation: float = 250.0
+    #: subsampling (field rows, columns) of the candidate search
+    coarse_step: tuple[int, int] = (1, 2)
+
+    def __post_init__(self) -> None:
+        for name in ("threshold", "search_radius_px", "exposure_s", "max_area", "saturation"):
+            check_positive(name, getattr(self, name))
+        for name, low in (("min_off_fields", 1), ("half_window_px", 1)):
+            if getattr(self, name) < low:
+                raise ParameterError(name, f"must be >= {low}, got {getattr(self, name)}")
+        if not self.max_elongation >= 1.0:
+            raise ParameterError("max_elongation", f"must be >= 1 (a round blob), got {self.max_elongation}")
+        if len(self.coarse_step) != 2 or min(self.coarse_step) < 1:
+            raise ParameterError("coarse_step", f"must be two steps >= 1 (rows, columns), got {self.coarse_step}")
+
+
+#: the defaults of every tuning option (one table: the signatures below take theirs from it)
+_D = LedTrackOptions()
 
 
 @dataclass(frozen=True)
@@ -139,6 +187,11 @@ class LedTrack:
 
     def __len__(self) -> int:
         return int(self.t_device.size)
+
+    @property
+    def n_on(self) -> int:
+        """Fields inside an on period (bridged dropouts included)."""
+        return int(np.count_nonzero(self.on))
 
     def to_stream(self, *, camera_id: str | None = None) -> Stream:
         """As a :class:`Stream` in image coordinates (device clock), frame ``image:<camera>``."""
@@ -304,15 +357,15 @@ def _refine(
 def detect_led(
     field: Field,
     *,
-    threshold: float = 40.0,
+    threshold: float = _D.threshold,
     predicted: tuple[float, float] | None = None,
     search_radius_px: float | None = None,
     roi: tuple[int, int, int, int] | None = None,
-    half_window_px: int = 7,
-    max_area: int = 200,
-    max_elongation: float = 2.5,
-    saturation: float = 250.0,
-    coarse_step: tuple[int, int] = (1, 2),
+    half_window_px: int = _D.half_window_px,
+    max_area: int = _D.max_area,
+    max_elongation: float = _D.max_elongation,
+    saturation: float = _D.saturation,
+    coarse_step: tuple[int, int] = _D.coarse_step,
     background: NDArray[np.floating] | None = None,
 ) -> LedDetection | None:
     """Find the LED on one field.
@@ -461,16 +514,16 @@ def _crop(field: Field, x: float, y: float, half: int = 24) -> NDArray[np.uint8]
 def track_leds(
     fields: Iterable[Field],
     *,
-    threshold: float = 40.0,
-    search_radius_px: float = 40.0,
+    threshold: float = _D.threshold,
+    search_radius_px: float = _D.search_radius_px,
     roi: tuple[int, int, int, int] | None = None,
-    exposure_s: float = 0.02,
-    min_off_fields: int = 3,
-    half_window_px: int = 7,
-    max_area: int = 200,
-    max_elongation: float = 2.5,
-    saturation: float = 250.0,
-    coarse_step: tuple[int, int] = (1, 2),
+    exposure_s: float = _D.exposure_s,
+    min_off_fields: int = _D.min_off_fields,
+    half_window_px: int = _D.half_window_px,
+    max_area: int = _D.max_area,
+    max_elongation: float = _D.max_elongation,
+    saturation: float = _D.saturation,
+    coarse_step: tuple[int, int] = _D.coarse_step,
     background: NDArray[np.floating] | None = None,
     diagnostic: Callable[[str, NDArray[np.uint8]], None] | None = None,
     progress: ProgressFn | None = None,
@@ -483,9 +536,10 @@ def track_leds(
     Parameters
     ----------
     fields : iterable of Field
-        In temporal order (:func:`trialproc.io.video.iter_fields`).
+        In temporal order (:func:`trialproc.io.video.iter_fields`, then
+        :func:`trialproc.video.order.fields_in_order`).
     threshold, half_window_px, max_area, max_elongation, saturation, coarse_step, background
-        As in :func:`detect_led`.
+        As in :func:`detect_led`; the defaults are :class:`LedTrackOptions`'.
     search_radius_px : float
         While tracking, only this neighbourhood of the predicted position
         (constant velocity) is searched; after a miss, the whole ROI.
@@ -510,11 +564,17 @@ def track_leds(
     -------
     (LedTrack, Damage)
         Damage counts ``no_led`` dropouts (offset = field index).
+
+    Raises
+    ------
+    ParameterError
+        An option out of its range (:class:`LedTrackOptions`).
+    FormatError
+        With ``strict``, at the first dropout or a zig-zagging path.
     """
-    check_positive("exposure_s", exposure_s)
-    check_positive("search_radius_px", search_radius_px)
-    if min_off_fields < 1:
-        raise ParameterError("min_off_fields", f"must be >= 1, got {min_off_fields}")
+    LedTrackOptions(threshold=threshold, search_radius_px=search_radius_px, exposure_s=exposure_s,
+                    min_off_fields=min_off_fields, half_window_px=half_window_px, max_area=max_area,
+                    max_elongation=max_elongation, saturation=saturation, coarse_step=coarse_step)  # validates them
     kw = dict(threshold=threshold, half_window_px=half_window_px, max_area=max_area,
               max_elongation=max_elongation, saturation=saturation, coarse_step=coarse_step,
               background=background)  # fmt: skip
