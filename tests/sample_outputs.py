@@ -15,12 +15,14 @@ counts).
 Every value is compared exactly unless ``TOLERANCES`` names it; a difference
 that is a deliberate, reviewed change goes into ``ACCEPTED`` with its reason.
 How the tolerances were measured: the reference code processed the sample
-trial five more times, twice serially, once with ``--jobs 2``, once with
-``OPENBLAS_NUM_THREADS=4`` and once with ``OPENBLAS_NUM_THREADS=1`` (the
-machine has 2 cores). Every output but ``trial.mcap``'s and ``report.html``'s
-bytes was compared: all runs were byte-identical to the reference, except the
-one-thread run, where only the calibration sigmas moved (by up to 1.4e-13
-relative), hence the one tolerance below.
+trial six more times on a 2-core machine: twice serially, once with
+``--jobs 2``, once with ``OPENBLAS_NUM_THREADS=4``, and twice with one
+OpenBLAS thread (alone, and with ``OMP_NUM_THREADS=MKL_NUM_THREADS=1``). Every
+file of ``out/`` outside ``cache/`` was byte-identical to the reference,
+``trial.mcap`` and ``report.html`` included, except in the one-thread runs,
+where the calibration sigmas moved by up to 1.4e-13 relative (and with them
+the bytes of the files that show them, and the downstream stage keys in
+``provenance.json``): hence the one tolerance below.
 
 Usage::
 
@@ -100,7 +102,10 @@ TOLERANCES: dict[str, Tolerance] = {
 
 #: ``"<output>:<key pattern>"`` (fnmatch) -> why a difference there is a deliberate change (issue 14), not a regression.
 #: Also ``"files:<path pattern>"`` for a file added or removed on purpose.
-ACCEPTED: dict[str, str] = {}
+ACCEPTED: dict[str, str] = {
+    "files:generation.json": "issue 14, a consistent out/: the generation record, written last, says which run's "
+                             "outputs are visible together",
+}
 
 #: JSON outputs compared in full, except the dotted paths in ``_JSON_DROP``
 _JSON_FILES = ("sync.json", "sync_initial.json", "orientation.json", "static_com.json", "summary.json")
@@ -329,9 +334,9 @@ def _compare_stream(ref: Mapping[str, Any], act: Mapping[str, Any],
             yield f"{part}.{key}", f"{part} {text}"
     for col in ref_cols:
         if col in act["columns"]:
-            text = _compare_column(ref["columns"][col], act["columns"][col], _lookup(col, tolerances))
-            if text:
-                yield col, f"{col}: {text}"
+            change = _compare_column(ref["columns"][col], act["columns"][col], _lookup(col, tolerances))
+            if change:
+                yield col, f"{col}: {change}"
 
 
 def _compare_column(ref: Mapping[str, Any], act: Mapping[str, Any], tol: Tolerance | None) -> str | None:
