@@ -265,7 +265,6 @@ def _trial_folder(trial, root, *, with_videos=True, orientation=True, **capture)
 def _run_stage(root):
     from trialproc.manifest import load_manifest
     from trialproc.runner.core import Pipeline, run_pipeline
-    from trialproc.runner.stages import static  # noqa: F401  (registers static_com)
 
     return run_pipeline(load_manifest(root, check_files=False), Pipeline("static", ("static_com",)))
 

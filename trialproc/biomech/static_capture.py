@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
@@ -45,8 +45,10 @@ from ..photogrammetry.camera import CameraModel, CameraPose, undistort_points
 from ..photogrammetry.triangulate import triangulate
 from .segments import MARKERS, N_MARKERS
 from .static_labels import (
+    LABEL_GATE_M,
     STANDING_TEMPLATE_FRACTIONS,
     LabelFixes,
+    LabelOptions,
     LabelResult,
     label_markers,
     parse_label_fixes,
@@ -56,6 +58,9 @@ from .static_labels import (
 __all__ = [
     "STANDING_TEMPLATE_FRACTIONS",
     "MarkerMatches",
+    "DetectOptions",
+    "MatchOptions",
+    "LabelOptions",
     "LabelFixes",
     "LabelResult",
     "StaticCaptureResult",
@@ -70,6 +75,26 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class DetectOptions:
+    """Options of :func:`detect_markers` (the pipeline's defaults are the ``static_com`` stage's parameters)."""
+
+    min_diameter_px: float
+    max_diameter_px: float
+    min_contrast: float
+    max_elongation: float
+    min_count: int
+
+
+@dataclass(frozen=True)
+class MatchOptions:
+    """Options of :func:`match_markers` (the pipeline's defaults are the ``static_com`` stage's parameters)."""
+
+    max_epipolar_px: float
+    max_reprojection_px: float
+    min_matched_fraction: float
 
 # ---------------------------------------------------------------- detection
 
@@ -430,16 +455,16 @@ class StaticCaptureResult:
 
 
 def _frame_points(images: Sequence[Any], models: Sequence[CameraModel], poses: Sequence[CameraPose],
-                  detect: Mapping[str, Any], match: Mapping[str, Any]) -> tuple[Array, Array, Array, list[Array],
-                                                                                list[int]]:
+                  detect: DetectOptions | None, match: MatchOptions | None) -> tuple[Array, Array, Array, list[Array],
+                                                                                     list[int]]:
     """Triangulated points, their views and reprojection RMS, unmatched detections and counts per camera."""
     dets = []
     for c, img in enumerate(images):
         try:
-            dets.append(detect_markers(img, **detect))
+            dets.append(detect_markers(img, **(asdict(detect) if detect else {})))
         except ProcessingError as err:
             raise ProcessingError(f"camera {c}: {err}") from err
-    mm = match_markers(dets, models, poses, **match)
+    mm = match_markers(dets, models, poses, **(asdict(match) if match else {}))
     tri = triangulate(mm.points_2d, models, poses)
     rms = np.sqrt(np.nanmean(np.sum(tri.residuals_px**2, axis=2), axis=0)) if mm.index.size else np.zeros(0)
     unmatched = [d[u] for d, u in zip(dets, mm.unmatched, strict=True)]
@@ -455,9 +480,9 @@ def reconstruct_static_capture(
     up: Any = (0.0, 0.0, 1.0),
     facing: Any = "port",
     fixes: LabelFixes | None = None,
-    detect: Mapping[str, Any] | None = None,
-    match: Mapping[str, Any] | None = None,
-    label: Mapping[str, Any] | None = None,
+    detect: DetectOptions | None = None,
+    match: MatchOptions | None = None,
+    label: LabelOptions | None = None,
     track_gate_m: float = 0.02,
 ) -> StaticCaptureResult:
     """Detect, match, triangulate and label the 21 markers in every synchronised frame.
@@ -474,8 +499,9 @@ def reconstruct_static_capture(
     up, facing : see :func:`label_markers`.
     fixes : LabelFixes, optional
         Applied to the first frame.
-    detect, match, label : mappings, optional
-        Options of :func:`detect_markers`, :func:`match_markers`, :func:`label_markers`.
+    detect, match, label : DetectOptions, MatchOptions, LabelOptions, optional
+        Options of :func:`detect_markers`, :func:`match_markers`, :func:`label_markers`
+        (None: their own defaults).
     track_gate_m : float
         Later frames: largest motion of a marker from its previous position.
 
@@ -489,6 +515,7 @@ def reconstruct_static_capture(
         No frame, no markers, epipolar mismatch, template misfit.
     """
     T = standing_template(height_m)
+    gate_m = label.gate_m if label is not None else LABEL_GATE_M
     out_m, out_v, out_r, out_n = [], [], [], []
     first: LabelResult | None = None
     single: dict[str, int] = {}
@@ -498,16 +525,15 @@ def reconstruct_static_capture(
         if len(images) != len(models):
             raise ParameterError("frames", f"each instant needs one image per camera ({len(models)}), got "
                                  f"{len(images)}")
-        pts, nv, rms, unmatched, ndet = _frame_points(images, models, poses, detect or {}, match or {})
+        pts, nv, rms, unmatched, ndet = _frame_points(images, models, poses, detect, match)
         if first is None:
-            first = label_markers(pts, T, up=up, facing=facing, fixes=fixes, **(label or {}))
+            first = label_markers(pts, T, up=up, facing=facing, fixes=fixes, **(asdict(label) if label else {}))
             pts0 = pts
             labels = first.labels
             model = first.scale * T @ first.R_frame_from_body.T + first.t_m
-            single = _single_views(model, first.markers, unmatched, models, poses,
-                                   float((label or {}).get("gate_m", 0.06)))
+            single = _single_views(model, first.markers, unmatched, models, poses, gate_m)
             ref = np.where(np.isnan(first.markers), model, first.markers)
-            gate = np.where(np.isnan(first.markers[:, 0]), float((label or {}).get("gate_m", 0.06)), track_gate_m)
+            gate = np.where(np.isnan(first.markers[:, 0]), gate_m, track_gate_m)
         else:
             labels = _track(pts, ref, gate)
         m = np.full((N_MARKERS, 3), np.nan)

@@ -27,8 +27,8 @@ from .._check import check_positive, check_shape
 from ..errors import ParameterError, ProcessingError
 from .segments import MARKERS, N_MARKERS, marker_name, marker_number
 
-__all__ = ["STANDING_TEMPLATE_FRACTIONS", "LabelFixes", "LabelResult", "standing_template", "parse_label_fixes",
-           "label_markers"]
+__all__ = ["STANDING_TEMPLATE_FRACTIONS", "LABEL_GATE_M", "LabelOptions", "LabelFixes", "LabelResult",
+           "standing_template", "parse_label_fixes", "label_markers"]
 
 Array = NDArray[np.float64]
 
@@ -51,6 +51,21 @@ STANDING_TEMPLATE_FRACTIONS: Array = np.array([
     [0.075, -0.050, 0.725], [0.075, 0.050, 0.725],      # 19, 20 xiphoid level
     [-0.050, 0.000, 0.825],                             # 21 C7
 ])
+
+#: :func:`label_markers`' default gate: largest distance of a point from its template marker, m
+LABEL_GATE_M = 0.06
+
+
+@dataclass(frozen=True)
+class LabelOptions:
+    """Options of :func:`label_markers` (the pipeline's defaults are the ``static_com`` stage's parameters)."""
+
+    gate_m: float
+    heading_step_deg: float
+    heading_range_deg: float
+    n_iter: int
+    max_rms_m: float
+
 
 _FACING_RAD = {"forward": 0.0, "port": np.pi / 2, "aft": np.pi, "starboard": -np.pi / 2}
 
@@ -269,7 +284,7 @@ def label_markers(
     up: Any = (0.0, 0.0, 1.0),
     facing: Any = "port",
     fixes: LabelFixes | None = None,
-    gate_m: float = 0.06,
+    gate_m: float = LABEL_GATE_M,
     heading_step_deg: float = 15.0,
     heading_range_deg: float = 100.0,
     n_iter: int = 12,

@@ -5,6 +5,9 @@ interior orientation and distortion (OpenCV order and meaning), their standard
 deviations, the RMS, the target, the image size and the software that made it.
 A trial picks the calibration valid at its date: the latest one on or before
 it (a camcorder is recalibrated every few months, thesis 5.3.2 b).
+:func:`find_calibration` searches several libraries in turn (the trial's own,
+the user's, the shipped one: :func:`trialproc.resources.calibration_libraries`);
+the first that holds the camera decides.
 
 Reading uses :mod:`tomllib`; writing uses the small writer below (flat tables
 of scalars and lists only, floats written with ``repr`` so they read back
@@ -17,7 +20,7 @@ import datetime as dt
 import math
 import re
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -32,6 +35,8 @@ __all__ = [
     "read_calibration",
     "list_calibrations",
     "select_calibration",
+    "find_calibration",
+    "library_files",
     "dump_toml",
 ]
 
@@ -253,3 +258,46 @@ def select_calibration(
             "calibrate the camera at the recording resolution (AVCHD may store 1440x1080 for 1920x1080)"
         )
     return entry
+
+
+def _camera_library(libraries: Sequence[str | Path], camera_id: str) -> Path | None:
+    """The first library with a folder for the camera."""
+    return next((Path(r) for r in libraries if (Path(r) / camera_id).is_dir()), None)
+
+
+def find_calibration(
+    libraries: Sequence[str | Path],
+    camera_id: str,
+    date: dt.date | str,
+    *,
+    image_size: tuple[int, int] | None = None,
+) -> CalibrationEntry:
+    """The calibration valid at ``date`` from the first library that holds the camera.
+
+    Parameters
+    ----------
+    libraries : sequence of path-like
+        Searched in order; the first with a ``<camera_id>/`` folder is used
+        (:func:`select_calibration`), even when none of its entries is valid
+        at the date (a later library does not silently stand in for it).
+    camera_id : str
+    date : datetime.date or ISO string
+    image_size : (width, height), optional
+
+    Raises
+    ------
+    InputError
+        No library holds the camera, or its library has no entry valid at the date.
+    """
+    root = _camera_library(libraries, camera_id)
+    if root is None:
+        where = ", ".join(str(r) for r in libraries) or "no library"
+        raise InputError(f"no calibration of camera {camera_id!r} in {where}; run `trialproc calibrate {camera_id} "
+                         "MEDIA...` (it writes into the user's library) or give the camera calibration_media")
+    return select_calibration(root, camera_id, date, image_size=image_size)
+
+
+def library_files(libraries: Sequence[str | Path], camera_id: str) -> list[Path]:
+    """Every calibration file :func:`find_calibration` chooses among for the camera (for cache keys)."""
+    root = _camera_library(libraries, camera_id)
+    return [] if root is None else [e[2] for e in list_calibrations(root, camera_id)]

@@ -1,10 +1,16 @@
-"""``out/orientation.json``: the cameras' exterior orientation with uncertainties.
+"""``out/orientation.json``: the cameras' exterior orientation with uncertainties, intrinsics and clock refinement.
 
 Schema (DESIGN.md, "Output schemas"): ``{"sigma0_px", "reprojection_rms_px",
 "n_points", "n_outliers", "cameras": {"<camera id>": {"R_ship_from_camera"
 (3x3 nested lists), "position_m" (camera centre, ship frame),
 "position_sigma_m" (3,), "rotation_sigma_rad" (3, small angles about the ship
-axes)}}}``. A synthetic trial's ``truth/cameras.json`` has the same shape.
+axes), "intrinsics" (:func:`~trialproc.photogrammetry.camera.describe_model`:
+fx, fy, cx, cy, k1, k2, p1, p2, k3, width, height, sigmas)}},
+"clock_refinement": {"shifts": {"<camera id>": {"offset_ms", "rate_ppm",
+"t_ref_s"}}}}``, plus the adjustment's ``n_iter``, ``dof`` and ``message``.
+A camera's clock refinement corrects its trial times ``t`` to
+``t + offset + rate (t - t_ref)``. A synthetic trial's ``truth/cameras.json``
+has the same shape (without the clock refinement).
 """
 
 from __future__ import annotations
@@ -19,10 +25,13 @@ import numpy as np
 
 from ..errors import FormatError, MissingInputError, ParameterError
 from ..photogrammetry.bundle import BundleResult
-from ..photogrammetry.camera import CameraPose
+from ..photogrammetry.camera import INTRINSIC_NAMES, CameraModel, CameraPose, describe_model
+from ..photogrammetry.timing import ClockShift
 from .atomic import write_json_atomic
 
 __all__ = ["Orientation", "orientation_from_bundle", "write_orientation", "read_orientation"]
+
+_KNOWN = ("sigma0_px", "reprojection_rms_px", "n_points", "n_outliers", "cameras", "clock_refinement")
 
 
 @dataclass(frozen=True)
@@ -35,6 +44,12 @@ class Orientation:
     position_sigma_m, rotation_sigma_rad : dict camera id -> ndarray, shape (3,)
     sigma0_px, reprojection_rms_px : float
     n_points, n_outliers : int
+    extra : dict
+        Other top-level figures (``n_iter``, ``dof``, ``message``).
+    models : dict camera id -> CameraModel
+        The intrinsics the poses go with (cameras without are absent).
+    clock_shifts : dict camera id -> ClockShift
+        The camera clock refinement (empty when none was made).
     """
 
     poses: Mapping[str, CameraPose]
@@ -45,10 +60,19 @@ class Orientation:
     n_points: int
     n_outliers: int
     extra: Mapping[str, Any] = field(default_factory=dict)
+    models: Mapping[str, CameraModel] = field(default_factory=dict)
+    clock_shifts: Mapping[str, ClockShift] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for name, table in (("models", self.models), ("clock_shifts", self.clock_shifts)):
+            unknown = [c for c in table if c not in self.poses]
+            if unknown:
+                raise ParameterError(name, f"camera(s) {', '.join(unknown)} have no pose")
 
 
-def orientation_from_bundle(result: BundleResult, camera_ids: Sequence[str]) -> Orientation:
-    """Collect a :class:`BundleResult` under the cameras' ids."""
+def orientation_from_bundle(result: BundleResult, camera_ids: Sequence[str], *,
+                            clock_shifts: Mapping[str, ClockShift] | None = None) -> Orientation:
+    """Collect a :class:`BundleResult` (poses, sigmas, intrinsics) and the clock refinement under the cameras' ids."""
     if len(camera_ids) != len(result.poses):
         raise ParameterError("camera_ids", f"need one id per camera ({len(result.poses)}), got {len(camera_ids)}")
     ids = [str(c) for c in camera_ids]
@@ -61,20 +85,24 @@ def orientation_from_bundle(result: BundleResult, camera_ids: Sequence[str]) -> 
         int(np.isfinite(result.points[:, 0]).sum()),
         int(result.n_outliers),
         {"n_iter": int(result.n_iter), "dof": int(result.dof), "message": result.message},
+        dict(zip(ids, result.models, strict=True)) if len(result.models) == len(ids) else {},
+        dict(clock_shifts or {}),
     )
 
 
 def write_orientation(path: str | Path, orientation: Orientation) -> Path:
-    """Write ``orientation.json`` atomically."""
+    """Write ``orientation.json`` atomically, in one go (poses, sigmas, intrinsics, clock refinement)."""
     cams = {
         cid: {
             "R_ship_from_camera": pose.R_ship_from_camera.tolist(),
             "position_m": pose.position_m.tolist(),
             "position_sigma_m": np.asarray(orientation.position_sigma_m[cid]).tolist(),
             "rotation_sigma_rad": np.asarray(orientation.rotation_sigma_rad[cid]).tolist(),
+            **({"intrinsics": describe_model(orientation.models[cid])} if cid in orientation.models else {}),
         }
         for cid, pose in orientation.poses.items()
     }
+
     def num(v: float) -> float | None:  # JSON has no NaN: an undetermined figure is null
         return float(v) if np.isfinite(v) else None
 
@@ -84,8 +112,12 @@ def write_orientation(path: str | Path, orientation: Orientation) -> Path:
         "n_points": orientation.n_points,
         "n_outliers": orientation.n_outliers,
         "cameras": cams,
-        **{k: v for k, v in orientation.extra.items() if k not in ("cameras",)},
+        **{k: v for k, v in orientation.extra.items() if k not in _KNOWN},
     }
+    if orientation.clock_shifts:
+        doc["clock_refinement"] = {"shifts": {
+            cid: {"offset_ms": 1e3 * v.offset_s, "rate_ppm": 1e6 * v.rate, "t_ref_s": v.t_ref_s}
+            for cid, v in orientation.clock_shifts.items()}}
     return write_json_atomic(path, doc)
 
 
@@ -102,8 +134,46 @@ def _num(v: Any) -> float:
     return float("nan") if v is None else float(v)
 
 
+def _model(intr: Any, path: Path, cid: str) -> CameraModel:
+    """A camera's ``intrinsics`` block as a CameraModel."""
+    need = (*INTRINSIC_NAMES, "width", "height")
+    if not isinstance(intr, dict) or any(not isinstance(intr.get(k), int | float) for k in need):
+        raise FormatError(path, None, f"cameras.{cid}.intrinsics: missing or incomplete",
+                          "the orientation stage writes fx, fy, cx, cy, k1, k2, p1, p2, k3, width, height")
+    sigmas = intr.get("sigmas", {})
+    try:
+        return CameraModel(int(intr["width"]), int(intr["height"]), sigmas=dict(sigmas) if isinstance(sigmas, dict)
+                           else {}, **{k: float(intr[k]) for k in INTRINSIC_NAMES})
+    except ParameterError as err:
+        raise FormatError(path, None, f"cameras.{cid}.intrinsics: {err}") from err
+
+
+def _shifts(block: Any, path: Path, cameras: Mapping[str, Any]) -> dict[str, ClockShift]:
+    """The ``clock_refinement.shifts`` block (ms and ppm in the file) as ClockShifts (s)."""
+    shifts = block.get("shifts") if isinstance(block, dict) else None
+    if not isinstance(shifts, dict):
+        raise FormatError(path, None, "clock_refinement: no 'shifts' object", "the orientation stage writes it")
+    out: dict[str, ClockShift] = {}
+    for cid, v in shifts.items():
+        where = f"clock_refinement.shifts.{cid}"
+        if cid not in cameras:
+            raise FormatError(path, None, f"{where}: camera {cid!r} has no entry in 'cameras'")
+        if not isinstance(v, dict) or any(not isinstance(v.get(k), int | float) for k in ("offset_ms", "rate_ppm",
+                                                                                         "t_ref_s")):
+            raise FormatError(path, None, f"{where}: expected numbers offset_ms, rate_ppm, t_ref_s, got {v!r}")
+        try:
+            out[cid] = ClockShift(1e-3 * v["offset_ms"], 1e-6 * v["rate_ppm"], float(v["t_ref_s"]))
+        except ParameterError as err:
+            raise FormatError(path, None, f"{where}: {err}") from err
+    return out
+
+
 def read_orientation(path: str | Path) -> Orientation:
     """Read ``orientation.json`` (or a synthetic trial's ``truth/cameras.json``).
+
+    Cameras without an ``intrinsics`` block have no entry in
+    :attr:`Orientation.models`; a file without ``clock_refinement`` has no
+    clock shifts.
 
     Raises
     ------
@@ -118,8 +188,10 @@ def read_orientation(path: str | Path) -> Orientation:
         raise FormatError(p, err.lineno, f"not valid JSON: {err.msg}", unit="line") from err
     if not isinstance(doc, dict) or not isinstance(doc.get("cameras"), dict):
         raise FormatError(p, None, "no 'cameras' object", "see DESIGN.md, out/orientation.json")
-    poses, ps, rs = {}, {}, {}
+    poses, ps, rs, models = {}, {}, {}, {}
     for cid, c in doc["cameras"].items():
+        if not isinstance(c, dict):
+            raise FormatError(p, None, f"cameras.{cid}: expected an object, got {c!r}")
         R = _vec(c, "R_ship_from_camera", (3, 3), p, f"cameras.{cid}")
         try:
             poses[cid] = CameraPose(R, _vec(c, "position_m", (3,), p, f"cameras.{cid}"))
@@ -127,10 +199,12 @@ def read_orientation(path: str | Path) -> Orientation:
             raise FormatError(p, None, f"cameras.{cid}: {err}") from err
         ps[cid] = _vec(c, "position_sigma_m", (3,), p, f"cameras.{cid}") if "position_sigma_m" in c else np.zeros(3)
         rs[cid] = _vec(c, "rotation_sigma_rad", (3,), p, f"cameras.{cid}") if "rotation_sigma_rad" in c else np.zeros(3)
-    known = {"sigma0_px", "reprojection_rms_px", "n_points", "n_outliers", "cameras"}
+        if "intrinsics" in c:
+            models[cid] = _model(c["intrinsics"], p, cid)
+    shifts = _shifts(doc["clock_refinement"], p, doc["cameras"]) if "clock_refinement" in doc else {}
     return Orientation(
         poses, ps, rs,
         _num(doc.get("sigma0_px")), _num(doc.get("reprojection_rms_px")),
         int(doc.get("n_points", 0)), int(doc.get("n_outliers", 0)),
-        {k: v for k, v in doc.items() if k not in known},
+        {k: v for k, v in doc.items() if k not in _KNOWN}, models, shifts,
     )

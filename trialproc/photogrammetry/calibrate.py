@@ -12,12 +12,15 @@ Pipeline: :func:`detect_target` on every image (``cornerSubPix`` refinement),
 :func:`calibrate_camera` with per-view RMS and rejection of views whose RMS is
 above ``median + k * MAD`` or twice the overall RMS, parameter sigmas from
 ``stdDeviationsIntrinsics``, and a coverage map of the corners used.
+:func:`calibrate_from_frames` is the whole chain on a stream of frames: the
+one ``trialproc calibrate`` and the ``interior`` stage call.
 
 Images arrive as arrays (``io`` and the command line read files).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
@@ -32,7 +35,9 @@ from .camera import INTRINSIC_NAMES, CameraModel
 
 __all__ = [
     "TargetView",
+    "CalibrationTarget",
     "CalibrationResult",
+    "calibrate_from_frames",
     "detect_target",
     "select_views",
     "calibrate_camera",
@@ -93,6 +98,8 @@ class CalibrationResult:
         The per-view rejection threshold.
     coverage : ndarray, shape (rows, cols)
         Corner counts per image cell.
+    n_images : int
+        Images searched for the target (:func:`calibrate_from_frames`; 0 when not counted).
     """
 
     model: CameraModel
@@ -103,6 +110,41 @@ class CalibrationResult:
     first_rms_px: float
     threshold_px: float
     coverage: NDArray[np.int64] = field(repr=False, default_factory=lambda: np.zeros((0, 0), np.int64))
+    n_images: int = 0
+
+
+@dataclass(frozen=True)
+class CalibrationTarget:
+    """The planar test field.
+
+    Attributes
+    ----------
+    pattern : {"chessboard", "circles", "charuco"}
+    rows, cols : int
+        Inner corners (chessboard), circle rows/columns, or squares (ChArUco); 2 or more each.
+    square_m : float
+        Square (or circle spacing) size, m.
+    subpix_window : int
+        ``cornerSubPix`` half window, px (:func:`detect_target`).
+    """
+
+    pattern: str
+    rows: int
+    cols: int
+    square_m: float
+    subpix_window: int
+
+    def __post_init__(self) -> None:
+        check_option("pattern", self.pattern, PATTERNS)
+        check_positive("square_m", self.square_m)
+        if int(self.rows) < 2 or int(self.cols) < 2:
+            raise ParameterError("rows/cols", f"need at least 2 each, got {self.rows}x{self.cols}")
+        if int(self.subpix_window) < 1:
+            raise ParameterError("subpix_window", f"must be at least 1 px, got {self.subpix_window}")
+
+    def describe(self) -> str:
+        """``"chessboard of 9x6"`` (columns x rows)."""
+        return f"{self.pattern} of {self.cols}x{self.rows}"
 
 
 def _board_points(rows: int, cols: int, square_m: float) -> Array:
@@ -392,3 +434,52 @@ def calibrate_camera(
     # OpenCV orders stdDeviationsIntrinsics fx, fy, cx, cy, k1, k2, p1, p2, k3 - the same as INTRINSIC_NAMES
     model = CameraModel.from_opencv(K, dist, size, sigmas={k: v for k, v in sig.items() if np.isfinite(v)})
     return CalibrationResult(model, rms, per, rejected, list(used), rms0, thr, coverage_map(used, size, grid=grid))
+
+
+def calibrate_from_frames(
+    frames: Iterable[tuple[str, NDArray[Any]]],
+    target: CalibrationTarget,
+    *,
+    max_views: int = 25,
+    reject: bool = True,
+    what: str = "",
+    hint: str = "check the pattern, its rows and columns (inner corners for a chessboard) and that the whole "
+                "target is in view",
+) -> CalibrationResult:
+    """Calibrate a camera from its target images or video frames: detect, select, calibrate.
+
+    Parameters
+    ----------
+    frames : iterable of (label, grey image)
+        Consumed one at a time (e.g. :func:`trialproc.io.images.iter_media_frames`).
+    target : CalibrationTarget
+    max_views : int
+        Views kept by :func:`select_views`.
+    reject : bool
+        Drop the views :func:`calibrate_camera` flags and adjust again.
+    what, hint : str
+        Start and end of the message when no image shows the target (which camera, what to check).
+
+    Returns
+    -------
+    CalibrationResult
+        With :attr:`~CalibrationResult.n_images` the images searched.
+
+    Raises
+    ------
+    CalibrationError
+        The target is in no image, or in too few.
+    """
+    if int(max_views) < 1:
+        raise ParameterError("max_views", f"must be at least 1, got {max_views}")
+    n, views = 0, []
+    for label, img in frames:
+        n += 1
+        v = detect_target(img, pattern=target.pattern, rows=target.rows, cols=target.cols, square_m=target.square_m,
+                          subpix_window=target.subpix_window, label=label)
+        if v is not None:
+            views.append(v)
+    if not views:
+        raise CalibrationError(f"{what}no {target.describe()} found in any of {n} image(s); {hint}")
+    res = calibrate_camera(select_views(views, max_views=max_views), reject=reject)
+    return dataclasses.replace(res, n_images=n)

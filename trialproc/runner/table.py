@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 from .stage import Stage
-from .stages import body, imu, outputs, photo, static, sync, video_leds
+from .stages import body, imu, interior, orientation, outputs, static_com, sync, triangulate, video_leds
 
 __all__ = ["STAGES"]
 
 #: every stage by name, in the order of the onboard pipeline
 STAGES: dict[str, Stage] = {
     s.name: s
-    for module in (imu, video_leds, sync, photo, static, body, outputs)
+    for module in (imu, video_leds, sync, interior, orientation, triangulate, static_com, body, outputs)
     for s in module.STAGES
 }

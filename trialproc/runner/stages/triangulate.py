@@ -1,0 +1,38 @@
+"""The ``triangulate`` stage: the LED in 3D with a covariance per point (``streams/points3d_led.parquet``).
+
+Reads the LED tracks (stage ``sync``), the intrinsics (stage ``interior``) and
+the poses, clock refinement and a posteriori sigma of ``orientation.json``
+(stage ``orientation``), and triangulates every instant seen by two or more
+cameras (:func:`trialproc.photogrammetry.exterior.led_points`).
+"""
+
+from __future__ import annotations
+
+from ...manifest import Manifest
+from ..stage import Stage, StageContext, StageOutput
+
+__all__ = ["triangulate_stage", "STAGES"]
+
+
+def triangulate_stage(ctx: StageContext) -> StageOutput:
+    """Every LED instant seen by two or more cameras, in the ship frame."""
+    from ...io.calibration_store import read_calibration
+    from ...io.orientation_json import read_orientation
+    from ...io.streams import read_stream, write_stream
+    from ...photogrammetry.exterior import led_points
+
+    m = ctx.manifest
+    ids = [c.id for c in m.cameras]
+    tracks = {c: read_stream(ctx.file("sync", f"led_{c}")) for c in ids}
+    models = [read_calibration(ctx.file("interior", f"calibration_{c}")).model for c in ids]
+    orient = read_orientation(ctx.file("orientation", "orientation"))
+    pts = led_points(tracks, models, [orient.poses[c] for c in ids], orient.clock_shifts, sigma_px=orient.sigma0_px)
+    path = write_stream(pts.stream, m.out_dir / "streams" / "points3d_led.parquet")
+    return StageOutput({"points3d_led": path}, {"n_points": pts.n_points, "median_sigma_m": pts.median_sigma_m})
+
+
+def _two_cameras(m: Manifest) -> str | None:
+    return None if len(m.cameras) >= 2 else "fewer than two cameras: no photogrammetry"
+
+
+STAGES = (Stage("triangulate", triangulate_stage, needs=("interior", "sync", "orientation"), skip=_two_cameras),)
