@@ -227,30 +227,38 @@ class SyncEvent:
     ``t_device`` is the event on the device's clock, ``t_trial`` on the
     trial clock; a switch knock seen by a camera names the ``imu`` whose
     accelerations it shook and its instant there (``imu_t_device``,
-    ``imu_t_trial``). ``residual_s`` is its residual in the clock fit.
+    ``imu_t_trial``). ``residual_s`` is its residual in the fit that tied
+    its device to another (an LED event: camera to reference camera), None
+    where the event did not enter such a fit of its device (a switch knock
+    ties the reference camera to the IMU).
     """
 
     device: str
     kind: str
     t_device: float
     t_trial: float
-    residual_s: float = 0.0
+    residual_s: float | None = None
     imu: str = ""
     imu_t_device: float = float("nan")
     imu_t_trial: float = float("nan")
 
     def to_dict(self) -> dict[str, Any]:
+        """The JSON form (``sync.json`` ``events``, the sync summary): absent fields are left out."""
         d: dict[str, Any] = {"device": self.device, "kind": self.kind, "t_device": self.t_device,
-                             "t_trial": self.t_trial, "residual_s": self.residual_s}
+                             "t_trial": self.t_trial}
+        if self.residual_s is not None:
+            d["residual_s"] = self.residual_s
         if self.imu:
             d |= {"imu": self.imu, "imu_t_device": self.imu_t_device, "imu_t_trial": self.imu_t_trial}
         return d
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> SyncEvent:
+        """Inverse of :meth:`to_dict`."""
         nan = float("nan")
+        res = d.get("residual_s")
         return cls(str(d["device"]), str(d["kind"]), float(d["t_device"]), float(d["t_trial"]),
-                   float(d.get("residual_s", 0.0)), str(d.get("imu", "")), float(d.get("imu_t_device", nan)),
+                   None if res is None else float(res), str(d.get("imu", "")), float(d.get("imu_t_device", nan)),
                    float(d.get("imu_t_trial", nan)))
 
 

@@ -1,13 +1,15 @@
-"""Synchronisation end to end: rendered + encoded camera videos, person and ship IMU records."""
+"""Synchronisation end to end through the pipeline's path: rendered + encoded camera videos, person and ship IMUs."""
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from trialproc.errors import ParameterError, SyncError
 from trialproc.io.video import Field, iter_fields
-from trialproc.sync.clock import sync_cameras, sync_trial
+from trialproc.sync.trial import SyncOptions, sync_cameras, sync_trial
 from trialproc.synth.render import Background, Blob, FieldRenderer
 from trialproc.types import Stream
 from trialproc.video.led import LedTrack, track_leds
@@ -64,7 +66,7 @@ def tracks(make_clip) -> dict[str, LedTrack]:
         path, _ = make_clip(f"sync_{cam}", order, ext, n_fields=200, on=LED, offset_s=offset, rate=rate)
         track, dmg = track_leds(iter_fields(path), source=cam)
         assert dmg.count("no_led") == 0
-        out[cam] = track
+        out[cam] = replace(track, width=320, height=240)  # the clips' size (tests/video/conftest.py)
     return out
 
 
@@ -96,7 +98,7 @@ def test_camera_offsets_from_led_events_within_2_ms(tracks, CAMS_T0) -> None:  #
 
 def test_sync_trial_maps_every_device_onto_the_ship_clock(tracks, CAMS_T0, rng) -> None:  # noqa: N803
     ship, person = _imu_streams(rng)
-    res = sync_trial(tracks, ship_imu=ship, person_imu=person, approx_person_offset_s=-5.0, max_lag_s=1.0)
+    res = sync_trial(ship, {"person": person}, tracks, person, options=SyncOptions(max_lag_s=6.0))
     assert res.reference == "ship" and set(res.clocks) == {"ship", "person", "cam1", "cam2", "cam3"}
     p = res.clocks["person"]
     assert float(p.to_trial(100.0)) == pytest.approx(PERSON[0] + PERSON[1] * 100.0, abs=5e-3)
@@ -104,12 +106,13 @@ def test_sync_trial_maps_every_device_onto_the_ship_clock(tracks, CAMS_T0, rng) 
         t_dev = CAMS_T0[cam] + 2.0
         # the switch is timed on a 100-Hz IMU: about half a sample, plus the person-to-ship lag
         assert float(res.clocks[cam].to_trial(t_dev)) == pytest.approx(_truth_trial(cam, t_dev, CAMS_T0), abs=1e-2)
-    d = res.to_dict()
-    assert set(d["clocks"]["cam2"]) == {"offset_s", "rate", "offset_sigma_s", "rate_sigma", "events"}
-    with pytest.raises(ParameterError, match="person_imu: is needed"):
-        sync_trial(tracks, ship_imu=ship)
+    knocks = [e for e in res.events if e.kind == "switch"]
+    assert [e.imu_t_trial for e in knocks] == pytest.approx([on for on, _ in LED], abs=1e-2)
+    assert sorted({e.device for e in res.events if e.kind != "switch"}) == ["cam2", "cam3"]
+    with pytest.raises(ParameterError, match="switch_imu: is needed"):
+        sync_trial(ship, {"person": person}, tracks, options=SyncOptions(max_lag_s=6.0))
     with pytest.raises(SyncError, match="no switch spike in the ship IMU"):
-        sync_trial(tracks, ship_imu=ship, switch_on="ship")
+        sync_trial(ship, {"person": person}, tracks, ship, switch_on="ship", options=SyncOptions(max_lag_s=6.0))
 
 
 def _track(on: np.ndarray, source: str) -> LedTrack:

@@ -28,21 +28,19 @@ Nothing here reads or writes files (:mod:`trialproc.io.sync_json` does).
 from __future__ import annotations
 
 import logging
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
-from typing import Any
+from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .._check import check_finite, check_option, check_positive
+from .._check import check_finite, check_positive
 from ..errors import ParameterError, SyncError
+from ..rigid import fit_rotation
 from ..types import ClockMap, Stream
-from ..video.led import LedTrack
 
 __all__ = [
     "LagResult",
-    "SyncResult",
     "fit_clock_map",
     "compose_clock_maps",
     "match_events",
@@ -50,11 +48,12 @@ __all__ = [
     "estimate_lag",
     "refine_lag",
     "fit_clock_by_correlation",
-    "sync_cameras",
-    "sync_trial",
 ]
 
 log = logging.getLogger(__name__)
+
+#: two pairings whose spreads (sum of squared distances, s^2) differ by less than this are a tie
+_TIE_S2 = 1e-12
 
 
 def fit_clock_map(
@@ -150,30 +149,59 @@ def match_events(
     times_b: Sequence[float] | NDArray[np.float64],
     *,
     tolerance_s: float = 0.5,
+    pair_b: int | None = None,
+    max_shift_s: float | None = None,
 ) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
     """Pair events of two clocks that differ by an unknown offset.
 
     Every pairing of an event of ``a`` with one of ``b`` proposes an offset;
     the proposal that pairs most events (each within ``tolerance_s`` of its
-    partner after the shift) wins, ties going to the smaller spread.
+    partner after the shift) wins, ties going to the smaller spread (sum of
+    squared distances, by more than ``(1 us)^2``), then to the proposal from
+    the earlier event of ``a``, then of ``b``.
+
+    Parameters
+    ----------
+    times_a, times_b : array, shape (n_a,), (n_b,)
+        Event times on the two clocks, s (any order: they are sorted).
+    tolerance_s : float
+        Largest distance of a pair after the shift, s.
+    pair_b : int, optional
+        Only offsets that pair this event of ``b`` (an index into the sorted
+        ``times_b``) with some event of ``a`` are proposed: an event known
+        to be one of the pairs anchors the matching.
+    max_shift_s : float, optional
+        Only offsets within ``+-max_shift_s`` are proposed.
 
     Returns
     -------
     (index_a, index_b) : ndarrays of int
-        Indices of the paired events, in time order.
+        Indices of the paired events into the sorted times, in time order
+        (empty when nothing pairs).
+
+    Raises
+    ------
+    ParameterError
+        Non-finite times, or ``pair_b`` not an index of ``times_b``.
     """
     a = np.sort(check_finite("times_a", times_a).ravel())
     b = np.sort(check_finite("times_b", times_b).ravel())
+    if pair_b is not None and not 0 <= pair_b < b.size:
+        raise ParameterError("pair_b", f"must index one of the {b.size} events of times_b, got {pair_b}")
+    shifts = ((b[None, :] - a[:, None]) if pair_b is None else (b[pair_b] - a)).ravel()
+    if max_shift_s is not None:
+        shifts = shifts[np.abs(shifts) <= max_shift_s]
     best: tuple[int, float, NDArray[np.intp], NDArray[np.intp]] = (0, np.inf, np.array([], int), np.array([], int))
-    for shift in (b[None, :] - a[:, None]).ravel():
+    for shift in shifts:
         d = np.abs((a + shift)[:, None] - b[None, :])
         j = np.argmin(d, axis=1)
         ok = d[np.arange(a.size), j] <= tolerance_s
         ia, ib = np.flatnonzero(ok), j[ok]
-        if np.unique(ib).size != ib.size:
+        if np.unique(ib).size != ib.size or (pair_b is not None and pair_b not in ib):
             continue
         spread = float(np.sum(d[ia, ib] ** 2))
-        if ia.size > best[0] or (ia.size == best[0] and spread < best[1]):
+        # a tie is a spread within (1 us)^2 of the best: rounding alone never decides between pairings
+        if ia.size > best[0] or (ia.size == best[0] and spread < best[1] - _TIE_S2):
             best = (int(ia.size), spread, ia, ib)
     return best[2], best[3]
 
@@ -423,7 +451,7 @@ def _refine_window(coarse: LagResult, ta: NDArray[np.float64], va: NDArray[np.fl
     The parabola through a correlation peak is biased by a fraction of a
     sample, and a magnitude throws away the direction (and is noisy near
     zero). The reference vectors are turned into the device's frame by the
-    rotation that fits them best at the coarse lag (Kabsch); the three
+    rotation that fits them best at the coarse lag (:func:`~trialproc.rigid.fit_rotation`); the three
     components then give the lag (:func:`refine_lag`). A sensor that turns
     against the other (the MTx on a swaying person) fits worse that way than
     by the magnitudes; the estimate with the smaller sigma is kept.
@@ -431,9 +459,7 @@ def _refine_window(coarse: LagResult, ta: NDArray[np.float64], va: NDArray[np.fl
     dt = float(np.median(np.diff(tb)))
     kw = {"max_lag_s": 2 * dt, "around_s": coarse.lag_s, "step_s": dt / 20}
     a_at_b = np.stack([np.interp(tb - coarse.lag_s, ta, va[:, k]) for k in range(va.shape[1])], axis=1)
-    U, _, Vt = np.linalg.svd(a_at_b.T @ vb)
-    D = np.diag([1.0] * (va.shape[1] - 1) + [float(np.sign(np.linalg.det(Vt.T @ U.T)))])
-    R = Vt.T @ D @ U.T  # vb ~ R va
+    R = fit_rotation(vb, a_at_b).T  # va ~ R^T vb, so vb ~ R va
     found = [refine_lag(ta, np.linalg.norm(va, axis=1), tb, np.linalg.norm(vb, axis=1), **kw),
              refine_lag(ta, va @ R.T, tb, vb, **kw)]
     good = [f for f in found if abs(f.lag_s - coarse.lag_s) < 2 * dt]
@@ -481,121 +507,3 @@ def fit_clock_by_correlation(
         raise SyncError("cross-correlation: no window long enough (need 32 samples)")
     kinds = ["xcorr"] * len(dev_t)
     return fit_clock_map(dev_t, ref_t, sigma_s=sig, kinds=kinds, fix_rate=1.0 if len(dev_t) == 1 else None)
-
-
-@dataclass(frozen=True)
-class SyncResult:
-    """Clock maps of every device onto the reference (the ship IMU) and what was used."""
-
-    reference: str
-    clocks: Mapping[str, ClockMap]
-    notes: tuple[str, ...] = field(default_factory=tuple)
-
-    def to_dict(self) -> dict[str, Any]:
-        """The ``out/sync.json`` object."""
-        return {"reference": self.reference, "clocks": {k: v.to_dict() for k, v in sorted(self.clocks.items())}}
-
-
-def _events(track: LedTrack) -> tuple[NDArray[np.float64], list[str]]:
-    t = np.array([*track.onsets, *track.offsets], dtype=np.float64)
-    kinds = ["led_on"] * len(track.onsets) + ["led_off"] * len(track.offsets)
-    order = np.argsort(t)
-    return t[order], [kinds[i] for i in order]
-
-
-def _check_tracks(tracks: Mapping[str, LedTrack]) -> None:
-    never = [c for c, tr in tracks.items() if not tr.on.any()]
-    always = [c for c, tr in tracks.items() if len(tr) and tr.on.all()]
-    if never and len(never) == len(tracks):
-        raise SyncError(f"LED never seen in any camera ({', '.join(never)}): check the ROI and threshold")
-    if never:
-        seen = [c for c in tracks if c not in never]
-        raise SyncError(f"LED never seen in camera(s) {', '.join(never)} but seen in {', '.join(seen)}: "
-                        "check that camera's ROI/threshold, or sync it by hand")  # fmt: skip
-    if always:
-        raise SyncError(f"LED seen in every field of camera(s) {', '.join(always)}: no on/off event to sync on "
-                        "(the recording must include the LED switching)")  # fmt: skip
-
-
-def sync_cameras(
-    tracks: Mapping[str, LedTrack], *, reference_camera: str | None = None, sigma_s: float | None = None
-) -> dict[str, ClockMap]:
-    """Camera -> reference-camera maps from matched LED on/off events.
-
-    Raises
-    ------
-    SyncError
-        The LED is never seen, or seen in only some cameras, or seen in every
-        field (no event), or the events cannot be paired.
-    """
-    if not tracks:
-        raise ParameterError("tracks", "needs at least one camera")
-    _check_tracks(tracks)
-    ref = reference_camera or next(iter(tracks))
-    check_option("reference_camera", ref, list(tracks))
-    t_ref, _ = _events(tracks[ref])
-    out: dict[str, ClockMap] = {ref: ClockMap(0.0, 1.0)}
-    for cam, tr in tracks.items():
-        if cam == ref:
-            continue
-        t_cam, kinds = _events(tr)
-        ia, ib = match_events(t_cam, t_ref)
-        if ia.size == 0:
-            raise SyncError(f"LED events of {cam} cannot be paired with those of {ref}")
-        out[cam] = fit_clock_map(t_cam[ia], t_ref[ib], sigma_s=sigma_s, kinds=[kinds[i] for i in ia])
-    return out
-
-
-def sync_trial(
-    tracks: Mapping[str, LedTrack],
-    *,
-    ship_imu: Stream,
-    person_imu: Stream | None = None,
-    ship_id: str = "ship",
-    person_id: str = "person",
-    switch_on: str = "person",
-    reference_camera: str | None = None,
-    max_lag_s: float = 10.0,
-    approx_person_offset_s: float = 0.0,
-) -> SyncResult:
-    """Clock maps of every camera and IMU onto the ship IMU's clock.
-
-    Cameras map onto a reference camera by the LED events
-    (:func:`sync_cameras`); the reference camera maps onto the IMU the switch
-    hits (``switch_on``) by pairing its LED onsets with the switch spikes
-    (:func:`detect_switch_events`); the person IMU maps onto the ship IMU by
-    cross-correlating their angular-rate magnitudes
-    (:func:`fit_clock_by_correlation`). Writes nothing.
-
-    Returns
-    -------
-    SyncResult
-        ``reference`` is ``ship_id``; ``clocks`` holds every device (the ship identity map included).
-    """
-    check_option("switch_on", switch_on, ("person", "ship"))
-    if switch_on == "person" and person_imu is None:
-        raise ParameterError("person_imu", "is needed when the switch hits the person IMU (switch_on='person')")
-    cams = sync_cameras(tracks, reference_camera=reference_camera)
-    ref_cam = reference_camera or next(iter(tracks))
-    clocks: dict[str, ClockMap] = {ship_id: ClockMap(0.0, 1.0)}
-    if person_imu is not None:
-        clocks[person_id] = fit_clock_by_correlation(
-            ship_imu, person_imu, max_lag_s=max_lag_s, approx_offset_s=approx_person_offset_s
-        )
-    hit_imu = person_imu if switch_on == "person" and person_imu is not None else ship_imu
-    hit_to_ship = clocks[person_id] if switch_on == "person" else clocks[ship_id]
-    spikes = detect_switch_events(hit_imu)
-    onsets = np.array(tracks[ref_cam].onsets, dtype=np.float64)
-    if spikes.size == 0:
-        raise SyncError(f"no switch spike in the {switch_on} IMU: cannot tie the cameras to the IMU clock")
-    if onsets.size == 0:
-        raise SyncError(f"no LED onset in {ref_cam}: cannot tie the cameras to the IMU clock")
-    ia, ib = match_events(onsets, spikes)
-    if ia.size == 0:
-        raise SyncError("switch spikes and LED onsets cannot be paired")
-    cam_to_hit = fit_clock_map(onsets[ia], spikes[ib], kinds=["switch"] * ia.size)
-    cam_to_ship = compose_clock_maps(cam_to_hit, hit_to_ship)
-    for cam, m in cams.items():
-        clocks[cam] = compose_clock_maps(m, cam_to_ship)
-    notes = (f"reference camera {ref_cam}", f"switch on the {switch_on} IMU: {ia.size} event(s)")
-    return SyncResult(ship_id, clocks, notes)

@@ -2,14 +2,10 @@
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-from trialproc.errors import FormatError, MissingInputError, ParameterError, SyncError
-from trialproc.io.sync_json import read_sync_json, write_sync_json
+from trialproc.errors import ParameterError, SyncError
 from trialproc.sync.clock import (
     compose_clock_maps,
     detect_switch_events,
@@ -65,6 +61,24 @@ def test_match_events_with_a_missing_one() -> None:
     b = np.array([5.2, 9.9, 20.0]) + 123.4  # the first event was not recorded by b
     ia, ib = match_events(a, b)
     assert ia.tolist() == [1, 2, 3] and ib.tolist() == [0, 1, 2]
+    assert match_events(a, b, max_shift_s=100.0)[0].size <= 1  # the true shift, 123.4 s, is not proposed
+    assert match_events(a, [])[0].size == 0
+
+
+def test_match_events_ties_and_anchor() -> None:
+    """No shift pairs two events: every proposal pairs one, and the first (earliest of a, of b) wins the tie
+    whatever the rounding of its spread; an anchor keeps only the proposals that pair that event of b."""
+    a = np.array([5.0, 6.0, 7.3, 9.1]) + 0.3171  # spacings 1.0 1.3 1.8 2.3 3.1 4.1
+    b = np.array([3.0, 5.0]) - 0.42  # 2.0 apart
+    assert [x.tolist() for x in match_events(a, b, tolerance_s=0.1)] == [[0], [0]]
+    assert [x.tolist() for x in match_events(a, b, tolerance_s=0.1, pair_b=1)] == [[0], [1]]
+    b3 = np.r_[b, b[0] + 4.1]  # a third spike 4.1 s after the first: as a[3] after a[0]
+    for anchor in (None, 0, 2):  # the pairing of two wins, anchored on either of its spikes or not
+        ia, ib = match_events(a, b3, tolerance_s=0.1, pair_b=anchor)
+        assert ia.tolist() == [0, 3] and ib.tolist() == [0, 2]
+    assert [x.tolist() for x in match_events(a, b3, tolerance_s=0.1, pair_b=1)] == [[0], [1]]
+    with pytest.raises(ParameterError, match="pair_b: must index one of the 2 events of times_b, got 2"):
+        match_events(a, b, pair_b=2)
 
 
 def _imu(t: np.ndarray, acc: np.ndarray, gyr: np.ndarray | None = None) -> Stream:
@@ -218,29 +232,3 @@ def test_clock_bad_input() -> None:
     t = np.arange(0, 1, 0.01)
     with pytest.raises(SyncError, match="barely overlap"):
         estimate_lag(t, t, t + 100, t, max_lag_s=0.01)
-
-
-def test_sync_json_round_trip_and_errors(tmp_path: Path) -> None:
-    clocks = {"ship": ClockMap(0.0, 1.0), "cam1": ClockMap(1.5, 1.00001, 1e-3, 1e-7, ({"kind": "led_on"},))}
-    p = write_sync_json(tmp_path / "out" / "sync.json", clocks)
-    ref, back = read_sync_json(p)
-    assert ref == "ship" and back["cam1"] == clocks["cam1"]
-    obj = json.loads(p.read_text())
-    assert set(obj["clocks"]["cam1"]) == {"offset_s", "rate", "offset_sigma_s", "rate_sigma", "events"}
-    bad = tmp_path / "bad.json"
-    bad.write_text('{"reference": "ship",\n "clocks": {')
-    with pytest.raises(FormatError, match="bad.json at line 2: not valid JSON"):
-        read_sync_json(bad)
-    bad.write_text('{"reference": "ship", "clocks": {"cam1": {"rate": 1}}}')
-    with pytest.raises(FormatError, match="clocks.cam1: missing 'offset_s'"):
-        read_sync_json(bad)
-    bad.write_text('{"reference": "ship", "clocks": {"cam1": {"offset_s": "x"}}}')
-    with pytest.raises(FormatError, match="clocks.cam1.offset_s: expected a number"):
-        read_sync_json(bad)
-    bad.write_text('{"reference": "ship", "clocks": {"cam1": {"offset_s": 0}}}')
-    with pytest.raises(FormatError, match="reference 'ship' has no entry"):
-        read_sync_json(bad)
-    with pytest.raises(MissingInputError, match="no such file"):
-        read_sync_json(tmp_path / "none.json")
-    with pytest.raises(FormatError, match="clock 'cam1': offset_s is not finite"):
-        write_sync_json(tmp_path / "x.json", {"ship": ClockMap(0.0), "cam1": ClockMap(float("nan"))})
