@@ -244,9 +244,13 @@ def test_a_bad_trial_fails_alone_and_the_table_says_why(pristine, reference, tmp
     assert list(table["ok"]) == [True, False]
     assert table["error"][1].startswith(str(ship)) and "no such file" in table["error"][1]
     assert table["damaged_units"][0] == 0 and table["attempts"].tolist() == [1, 1]
+    # the good trial's out/ holds one complete run; the bad one's none
+    assert table["generation"].tolist() == [1, 0] and table["out_state"][0] == ""
+    assert table["out_state"][1].endswith(f"out holds no processed run; rerun 'trialproc process {root / 'b-bad'}'")
     assert table["roll_rms_rad"][0] > 0 and table["deck_motion.ship_at_subject.roll"][0] == table["roll_rms_rad"][0]
     page = (root / "campaign" / "campaign.html").read_text()
     assert "FAILED: " in page and "../a-good/out/report.html" in page
+    assert "generation 1" in page and "NOT ONE RUN: " in page
 
 
 def test_cli_on_a_local_dask_cluster(reference, tmp_path):

@@ -20,7 +20,9 @@ the redo starts by removing the temporary files the lost worker left behind
 finished, through the runner's cache.
 
 The campaign table (:func:`campaign_table`) has one row per trial: status,
-quality flags (damaged units, skipped stages, moved cameras), the curated key
+the generation its ``out/`` holds (``out_state`` says when ``out/`` is
+mixed or unfinished, e.g. after a failed stage: then its summary is not that
+of one run), quality flags (damaged units, skipped stages, moved cameras), the curated key
 figures and every numeric figure of ``out/summary.json`` flattened to
 ``stage.key.subkey`` columns, so fit statistics of stages added later appear
 without a change here.
@@ -44,7 +46,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from .._check import check_option, check_positive
-from ..errors import InputError, MissingInputError, ParameterError, TrialprocError
+from ..errors import InputError, MissingInputError, ParameterError, ProcessingError, TrialprocError
 from ..progress import ProgressFn, report
 from .core import serial_map
 
@@ -137,6 +139,11 @@ class TrialOutcome:
         ``host:pid`` of the process that ran the trial.
     attempts : int
         How many times the trial's task was started (more than 1 after a lost worker).
+    generation : int or None
+        The generation ``out/`` holds after the task (:mod:`trialproc.runner.generation`); None if none.
+    out_state : str
+        Empty when ``out/`` holds one complete generation; otherwise what it holds instead
+        (:func:`~trialproc.runner.generation.check_generation`), e.g. after a failed stage.
     """
 
     trial_dir: str
@@ -148,6 +155,8 @@ class TrialOutcome:
     stages: Mapping[str, str] = field(default_factory=dict)
     worker: str = ""
     attempts: int = 1
+    generation: int | None = None
+    out_state: str = ""
 
 
 def clean_partial_outputs(out_dir: str | Path) -> list[Path]:
@@ -210,23 +219,30 @@ def process_trial(trial_dir: str | Path, force: bool = False, *, map_fn: MapFn |
     """
     from ..manifest import load_manifest
     from .core import run_pipeline
+    from .generation import check_generation
     from .pipeline import load_pipeline
 
     t0 = time.perf_counter()
     trial_dir = str(Path(trial_dir).resolve())
+    out = Path(trial_dir) / "out"
     try:
         m = load_manifest(trial_dir)
         clean_partial_outputs(m.out_dir)
         rep = run_pipeline(m, load_pipeline(m.trial.pipeline), force=force, map_fn=map_fn or serial_map)
+        chk = check_generation(m.out_dir)
+        if not chk.ok:
+            raise ProcessingError(chk.message)
         summary = json.loads((m.out_dir / "summary.json").read_text(encoding="utf-8"))
     except Exception as err:  # noqa: BLE001 -- one trial's failure of any kind is recorded, the campaign goes on
         kind = "" if isinstance(err, TrialprocError) else f"{type(err).__name__}: "
         log.warning("trial %s failed: %s%s", trial_dir, kind, err)
+        chk = check_generation(out)
         return TrialOutcome(trial_dir, False, time.perf_counter() - t0, error=(kind + str(err)).splitlines()[0],
-                            worker=_worker_name(), attempts=attempt)
+                            worker=_worker_name(), attempts=attempt, generation=chk.generation,
+                            out_state=chk.message)
     stages = {r.name: (f"skipped: {r.reason}" if r.status == "skipped" else r.status) for r in rep.records}
     return TrialOutcome(trial_dir, True, time.perf_counter() - t0, tuple(rep.ran), summary, "", stages,
-                        _worker_name(), attempt)
+                        _worker_name(), attempt, chk.generation)
 
 
 def _mp_context() -> Any:
@@ -510,6 +526,8 @@ def campaign_row(o: TrialOutcome) -> dict[str, Any]:
         "worker": o.worker,
         "stages_ran": len(o.ran),
         "stages_skipped": ",".join(skipped),
+        "generation": o.generation or 0,
+        "out_state": o.out_state,
         "damaged_units": _damaged_units(s),
         "camera_moved": bool(_get(s, "orientation", "any_camera_moved") is True),
     }
@@ -577,7 +595,7 @@ def _render_page(root: Path, out: Path, df: pd.DataFrame) -> str:
         cells.append([r["trial"], "ok" if r["ok"] else "FAILED: " + r["error"], f"{r['seconds']:.1f}",
                       str(r["attempts"]), str(r["damaged_units"]), r["stages_skipped"] or "-",
                       _f(r["roll_rms_rad"] * 180 / math.pi), _f(r["acc_z_rms_m_s2"]), _f(r["alpha_fit_percent"]),
-                      "MOVED" if r["camera_moved"] else "", link])
+                      "MOVED" if r["camera_moved"] else "", _out_cell(r), link])
     figs = []
     x = np.arange(len(rows), dtype=float)
     for col, label, what in (("alpha_fit_percent", "normalised fit of alpha [%]", "fit of the simulated sway"),
@@ -589,12 +607,19 @@ def _render_page(root: Path, out: Path, df: pd.DataFrame) -> str:
                                f"{what.capitalize()} per trial: look for trials far from the rest.", f"fig-{col}"))
     n_bad = int((~df["ok"]).sum())
     head = ["trial", "status", "time [s]", "attempts", "damaged units", "skipped stages", "roll RMS [deg]",
-            "acc z RMS [m/s^2]", "alpha fit [%]", "camera", "report"]
+            "acc z RMS [m/s^2]", "alpha fit [%]", "camera", "out/", "report"]
     page = ReportData(f"trialproc campaign: {root.name}", f"{len(rows)} trials, {n_bad} failed",
                       [Section("Trials", ["Each row links to the trial's own report (relative path). The full "
                                           "table, with every figure of every stage, is campaign.parquet."],
                                [Table(head, cells)], figs, "ok" if n_bad == 0 else "fail")])
     return render_html(page)
+
+
+def _out_cell(r: Mapping[str, Any]) -> str:
+    """What the trial's ``out/`` holds: one complete generation, or why not."""
+    if r["out_state"]:
+        return "NOT ONE RUN: " + str(r["out_state"])
+    return f"generation {r['generation']}" if r["generation"] else "-"
 
 
 def _f(v: Any) -> str:
