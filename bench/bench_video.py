@@ -177,7 +177,7 @@ def pool(n: int) -> ProcessPoolExecutor:
 
 
 def bench_sync(duration: float, reps: int) -> None:
-    from trialproc.sync.clock import sync_cameras
+    from trialproc.sync.trial import sync_cameras
 
     WORK.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
