@@ -2,8 +2,9 @@
 """Set up and run trialproc with nothing but python3.
 
     python3 dev.py demo      # set up, then process the sample trial
-    python3 dev.py test      # set up, then run the test suite
+    python3 dev.py test      # set up, then run the test suite, ruff check and mypy --strict
     python3 dev.py test --all    # include the slow tests
+    python3 dev.py test --no-gates tests/runner   # only the named tests (no ruff, no mypy)
     python3 dev.py bench NAME    # set up (with benchmark extras), run bench/NAME.py
 
 The environment lives in .venv/ (benchmarks: .venv-bench/, which also holds the peer tools they
@@ -62,6 +63,35 @@ def run(cmd: list[str]) -> int:
     return subprocess.run(cmd, cwd=ROOT).returncode
 
 
+#: the static gates of `test`: each must pass, like the tests
+GATES = (
+    ("ruff", ["-m", "ruff", "check", "trialproc", "tests"]),
+    ("mypy", ["-m", "mypy", "--strict", "trialproc"]),
+)
+
+
+def test(rest: list[str]) -> int:
+    """The test suite (pytest exit code 5, no test ran, is a failure), then the gates; 0 only if all pass."""
+    py = setup("test,dev")
+    marker = [] if "--all" in rest else ["-m", "not slow"]
+    gates = "--no-gates" not in rest
+    rest = [a for a in rest if a not in {"--all", "--no-gates"}]
+    failed = []
+    code = run([str(py), "-m", "pytest", "-q", *marker, *rest])
+    if code == 5:
+        print("error: no tests ran", file=sys.stderr)
+    if code != 0:
+        failed.append("pytest")
+    for name, args in GATES if gates else ():
+        print(f"{name} ...", flush=True)
+        if run([str(py), *args]) != 0:
+            failed.append(name)
+    if failed:
+        print(f"error: failed: {', '.join(failed)}", file=sys.stderr)
+        return 1
+    return 0
+
+
 def main(argv: list[str]) -> int:
     if not argv or argv[0] not in {"demo", "test", "bench"}:
         print(__doc__)
@@ -71,14 +101,7 @@ def main(argv: list[str]) -> int:
         setup("test")
         return run([str(BIN / "trialproc"), "process", str(SAMPLE), *rest])
     if what == "test":
-        setup("test")
-        marker = [] if "--all" in rest else ["-m", "not slow"]
-        rest = [a for a in rest if a != "--all"]
-        code = run([str(PY), "-m", "pytest", "-q", *marker, *rest])
-        if code == 5:
-            print("error: no tests ran", file=sys.stderr)
-            return 1
-        return code
+        return test(rest)
     if not rest:
         print("usage: python3 dev.py bench NAME [ARGS]", file=sys.stderr)
         return 2
