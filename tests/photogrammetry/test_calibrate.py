@@ -10,7 +10,9 @@ import pytest
 
 from trialproc.errors import CalibrationError, ParameterError
 from trialproc.photogrammetry.calibrate import (
+    CalibrationTarget,
     calibrate_camera,
+    calibrate_from_frames,
     coverage_map,
     detect_target,
     render_coverage_map,
@@ -108,3 +110,37 @@ def test_coverage_png(chess_images) -> None:  # noqa: ANN001
     pic = render_coverage_map(res, scale=0.5)
     assert pic.shape == (240, 320, 3) and pic.dtype == np.uint8
     assert (pic[..., 1] > pic[..., 0]).any()  # green dots drawn
+
+
+def test_calibrate_from_frames_is_detect_select_calibrate(chess_images) -> None:  # noqa: ANN001
+    target = CalibrationTarget("chessboard", 6, 9, 1.0, 5)
+    frames = iter([(n, img) for n, img in chess_images] + [("blank", np.full((480, 640), 90, np.uint8))])
+    res = calibrate_from_frames(frames, target, max_views=25)
+    assert res.n_images == 14 and len(res.views) == 13 and res.rejected == []
+    assert abs(res.rms_px - RMS_REF) < 0.01 and np.sum(np.abs(res.model.K - K_REF)) < 10
+    # the same as the three steps by hand
+    views = [detect_target(img, rows=6, cols=9, square_m=1.0, subpix_window=5, label=n) for n, img in chess_images]
+    by_hand = calibrate_camera(select_views([v for v in views if v is not None], max_views=25))
+    np.testing.assert_array_equal(res.model.params, by_hand.model.params)
+    # fewer views kept; with rejection off there is no second adjustment
+    few = calibrate_from_frames(iter(chess_images), CalibrationTarget("chessboard", 6, 9, 0.025, 11), max_views=8,
+                                reject=False)
+    assert len(few.views) == 8 and few.n_images == 13 and few.rms_px == few.first_rms_px
+
+
+def test_calibrate_from_frames_names_what_to_check() -> None:
+    blank = [("a.png", np.full((480, 640), 200, np.uint8)), ("b.png", np.zeros((480, 640), np.uint8))]
+    with pytest.raises(CalibrationError, match=r"^camera cam2: no circles of 7x5 found in any of 2 image\(s\); "
+                                               r"check \[calibration_target\]$"):
+        calibrate_from_frames(iter(blank), CalibrationTarget("circles", 5, 7, 0.03, 5), what="camera cam2: ",
+                              hint="check [calibration_target]")
+    with pytest.raises(ParameterError, match="max_views: must be at least 1, got 0"):
+        calibrate_from_frames(iter(blank), CalibrationTarget("chessboard", 6, 9, 0.025, 5), max_views=0)
+    with pytest.raises(ParameterError, match="pattern: must be one of 'chessboard', 'circles', 'charuco'"):
+        CalibrationTarget("hexagons", 6, 9, 0.025, 5)
+    with pytest.raises(ParameterError, match="rows/cols: need at least 2 each, got 1x9"):
+        CalibrationTarget("chessboard", 1, 9, 0.025, 5)
+    with pytest.raises(ParameterError, match="square_m: must be finite and > 0"):
+        CalibrationTarget("chessboard", 6, 9, 0.0, 5)
+    with pytest.raises(ParameterError, match="subpix_window: must be at least 1 px, got 0"):
+        CalibrationTarget("chessboard", 6, 9, 0.025, 0)

@@ -10,16 +10,19 @@ import numpy as np
 import pytest
 
 from trialproc.cli import main
-from trialproc.errors import FormatError, InputError, MissingInputError
+from trialproc.errors import FormatError, InputError, MissingInputError, ParameterError
 from trialproc.io.calibration_store import (
     CalibrationEntry,
     dump_toml,
+    find_calibration,
+    library_files,
     read_calibration,
     select_calibration,
     write_calibration,
 )
 from trialproc.io.orientation_json import Orientation, read_orientation, write_orientation
-from trialproc.photogrammetry.camera import CameraModel, CameraPose
+from trialproc.photogrammetry.camera import CameraModel, CameraPose, describe_model
+from trialproc.photogrammetry.timing import ClockShift
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -64,6 +67,24 @@ def test_named_entries(tmp_path: Path) -> None:
     assert select_calibration(tmp_path, "cam-a", "2010-06-01").model.fx == 1401.0
 
 
+def test_find_calibration_takes_the_first_library_holding_the_camera(tmp_path: Path) -> None:
+    trial, user, shipped = tmp_path / "trial", tmp_path / "user", tmp_path / "shipped"
+    write_calibration(user, _entry("2010-05-20", 1401.0))
+    write_calibration(shipped, _entry("2010-01-01", 1390.0))
+    write_calibration(shipped, _entry("2010-06-01", 1395.0))
+    libs = [trial, user, shipped]  # the trial's own folder does not exist: skipped
+    assert find_calibration(libs, "cam-a", "2010-06-12").model.fx == 1401.0
+    assert library_files(libs, "cam-a") == [user / "cam-a" / "2010-05-20.toml"]
+    assert find_calibration([shipped, user], "cam-a", "2010-06-12").model.fx == 1395.0
+    # the first library holding the camera decides, even without an entry valid at the date
+    with pytest.raises(InputError, match="no calibration of camera 'cam-a' on or before 2010-03-01"):
+        find_calibration(libs, "cam-a", "2010-03-01")
+    with pytest.raises(InputError, match=r"no calibration of camera 'cam-z' in .*trial, .*user, .*shipped; run "
+                                         r"`trialproc calibrate cam-z MEDIA...`"):
+        find_calibration(libs, "cam-z", "2010-06-12")
+    assert library_files(libs, "cam-z") == []
+
+
 def test_bad_files(tmp_path: Path) -> None:
     p = tmp_path / "cam-a" / "2010-01-01.toml"
     p.parent.mkdir()
@@ -100,6 +121,77 @@ def test_orientation_json_round_trip(tmp_path: Path) -> None:
     p.write_text(json.dumps(doc))
     with pytest.raises(FormatError, match=r"cameras.cam1.position_m: expected finite numbers of shape \(3,\)"):
         read_orientation(p)
+
+
+def _two_cameras() -> tuple[dict[str, CameraPose], dict[str, CameraModel], Orientation]:
+    poses = {"cam1": CameraPose.look_at([0, -0.5, 2], [2, 1.8, 1]), "cam2": CameraPose.look_at([4, 0, 2], [2, 1.8, 1])}
+    models = {"cam1": _entry("2010-01-01").model, "cam2": CameraModel(640, 360, 532.0, 531.5, 321.0, 179.0, k1=-0.1)}
+    shifts = {"cam1": ClockShift(-0.0031, 0.0, 12.8), "cam2": ClockShift(-0.0038106402572923763, 2e-6, 12.8)}
+    o = Orientation(poses, {k: np.array([1e-3, 2e-3, 3e-3]) for k in poses}, {k: np.full(3, 1e-4) for k in poses},
+                    0.05, 0.052, 821, 60, {"n_iter": 11}, models, shifts)
+    return poses, models, o
+
+
+def test_orientation_json_holds_intrinsics_and_clock_refinement(tmp_path: Path) -> None:
+    poses, models, o = _two_cameras()
+    p = write_orientation(tmp_path / "orientation.json", o)
+    doc = json.loads(p.read_text())
+    assert doc["cameras"]["cam2"]["intrinsics"] == describe_model(models["cam2"]) and doc["n_iter"] == 11
+    assert doc["clock_refinement"]["shifts"]["cam2"]["rate_ppm"] == pytest.approx(2.0)
+    back = read_orientation(p)
+    assert back.models == models  # the intrinsics and their sigmas read back exactly
+    for k, v in o.clock_shifts.items():  # ms and ppm in the file: within a rounding of the seconds
+        assert back.clock_shifts[k].offset_s == pytest.approx(v.offset_s, rel=1e-15)
+        assert back.clock_shifts[k].rate == pytest.approx(v.rate, rel=1e-15) and back.clock_shifts[k].t_ref_s == 12.8
+    assert back.extra == {"n_iter": 11}
+    with pytest.raises(ParameterError, match=r"models: camera\(s\) cam3 have no pose"):
+        Orientation(poses, o.position_sigma_m, o.rotation_sigma_rad, 0.1, 0.1, 1, 0, {}, {"cam3": models["cam1"]})
+
+
+def test_orientation_json_refuses_bad_intrinsics_and_shifts(tmp_path: Path) -> None:
+    p = write_orientation(tmp_path / "orientation.json", _two_cameras()[2])
+    good = json.loads(p.read_text())
+
+    def refused(change: object, match: str) -> None:
+        doc = json.loads(json.dumps(good))
+        change(doc)  # type: ignore[operator]
+        p.write_text(json.dumps(doc))
+        with pytest.raises(FormatError, match=match):
+            read_orientation(p)
+
+    refused(lambda d: d["cameras"]["cam1"]["intrinsics"].pop("k3"), "cameras.cam1.intrinsics: missing or incomplete")
+    refused(lambda d: d["cameras"]["cam1"]["intrinsics"].update(fx=-1.0), "cameras.cam1.intrinsics: fx: must be")
+    refused(lambda d: d["cameras"]["cam2"]["intrinsics"]["sigmas"].update(zoom=1.0),
+            r"cameras.cam2.intrinsics: sigmas: unknown parameter\(s\) \['zoom'\]")
+    refused(lambda d: d.update(clock_refinement={}), "clock_refinement: no 'shifts' object")
+    refused(lambda d: d["clock_refinement"]["shifts"]["cam1"].pop("t_ref_s"),
+            "clock_refinement.shifts.cam1: expected numbers offset_ms, rate_ppm, t_ref_s")
+    refused(lambda d: d["clock_refinement"]["shifts"].update(cam9=d["clock_refinement"]["shifts"]["cam1"]),
+            "clock_refinement.shifts.cam9: camera 'cam9' has no entry in 'cameras'")
+    refused(lambda d: d["cameras"].update(cam3=[1, 2]), r"cameras.cam3: expected an object, got \[1, 2\]")
+    # a file without the new blocks (a synthetic trial's truth) still reads: no models, no shifts
+    doc = json.loads(json.dumps(good))
+    for c in doc["cameras"].values():
+        c.pop("intrinsics")
+    doc.pop("clock_refinement")
+    p.write_text(json.dumps(doc))
+    back = read_orientation(p)
+    assert back.models == {} and back.clock_shifts == {} and set(back.poses) == {"cam1", "cam2"}
+
+
+def test_cli_calibrate_writes_into_the_user_library_by_default(tmp_path: Path, shared_data: Path,
+                                                               monkeypatch: pytest.MonkeyPatch,
+                                                               capsys: pytest.CaptureFixture[str]) -> None:
+    user = tmp_path / "user-library"
+    monkeypatch.setenv("TRIALPROC_CALIBRATION", str(user))
+    monkeypatch.chdir(tmp_path)
+    imgs = sorted((shared_data / "opencv-chessboard").glob("left*.jpg"))[:6]
+    rc = main(["calibrate", "cam-u", *map(str, imgs), "--date", "2010-06-01", "--subpix-window", "5", "--json"])
+    assert rc == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert Path(rep["file"]) == user / "cam-u" / "2010-06-01.toml" and rep["n_images"] == 6
+    assert not (tmp_path / "calibration").exists()  # not the working directory any more
+    assert find_calibration([tmp_path / "trial" / "calibration", user], "cam-u", "2010-07-01").rms_px == rep["rms_px"]
 
 
 def test_cli_calibrate(tmp_path: Path, shared_data: Path, capsys: pytest.CaptureFixture[str]) -> None:

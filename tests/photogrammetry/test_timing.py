@@ -145,7 +145,8 @@ def test_tie_to_switch_moves_every_camera_by_the_mean_difference() -> None:
     np.testing.assert_allclose(tie.differences_s, diffs, atol=1e-12)
     assert tie.n == 4 and tie.correction_s == pytest.approx(-diffs.mean())
     assert tie.sigma_s == pytest.approx(np.std(diffs, ddof=1) / 2.0)
-    assert new["a"].offset_s == pytest.approx(-diffs.mean()) and new["b"].offset_s == pytest.approx(0.001 - diffs.mean())
+    assert new["a"].offset_s == pytest.approx(-diffs.mean())
+    assert new["b"].offset_s == pytest.approx(0.001 - diffs.mean())
     s = tie.summary()
     assert s["n"] == 4 and s["correction_ms"] == pytest.approx(-1e3 * diffs.mean()) and len(s["differences_ms"]) == 4
     same, none = tie_to_switch(tracks, shifts, [])

@@ -18,7 +18,7 @@ small difference of two large angles.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -189,13 +189,12 @@ def tie_by_lean(exterior: ExteriorResult, tracks: Mapping[str, Stream], person: 
         r = refine_lag(lean_t, lean, gamma.t[gok], g[gok], max_lag_s=options.max_lag_s)
     except (SyncError, ParameterError) as exc:  # too little overlap: keep the switch tie, say why
         return LeanTie(shifts, why=str(exc), source=source)
-    found = {"source": source, "lag_s": r.lag_s, "sigma_s": r.sigma_s, "correlation": r.correlation,
-             "n_samples": r.n_samples}
+    found = LeanTie(shifts, source=source, lag_s=r.lag_s, sigma_s=r.sigma_s, correlation=r.correlation,
+                    n_samples=r.n_samples)
     if not (r.sigma_s <= options.max_sigma_s and abs(r.lag_s) < options.max_lag_s and r.correlation > MIN_CORRELATION):
-        return LeanTie(shifts, why=f"too uncertain (sigma {1e3 * r.sigma_s:.2f} ms, correlation {r.correlation:.2f})",
-                       **found)
+        return replace(found, why=f"too uncertain (sigma {1e3 * r.sigma_s:.2f} ms, correlation {r.correlation:.2f})")
     var_switch = _switch_variance(exterior.switch.n, exterior.switch.sigma_s, len(exterior.camera_ids), dt)
     w = var_switch / (var_switch + r.sigma_s**2)
     step = -w * r.lag_s  # gamma(t) ~ lean(t - lag): the cameras' fields are really at t - lag
-    return LeanTie(offset_all(shifts, step), used=True, weight=w, step_s=step,
-                   switch_sigma_s=float(np.sqrt(var_switch)), **found)
+    return replace(found, shifts=offset_all(shifts, step), used=True, weight=w, step_s=step,
+                   switch_sigma_s=float(np.sqrt(var_switch)))

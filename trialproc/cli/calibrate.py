@@ -1,9 +1,14 @@
 """``trialproc calibrate CAMERA_ID MEDIA...``: calibrate a camera into the library.
 
 MEDIA are images (any format OpenCV reads) and/or videos (every ``--every``-th
-frame is searched for the target, then a diverse subset is kept). Writes
+frame is searched for the target, then a diverse subset is kept:
+:func:`trialproc.photogrammetry.calibrate.calibrate_from_frames`, the chain
+the ``interior`` stage runs on a trial's ``calibration_media``). Writes
 ``<library>/<CAMERA_ID>/<date>.toml``, a coverage-map PNG beside it, and
-prints a short report (text, or JSON with ``--json``).
+prints a short report (text, or JSON with ``--json``). The library is the
+user's (:func:`trialproc.resources.user_calibration_dir`:
+``$TRIALPROC_CALIBRATION``, else ``~/.local/share/trialproc/calibration``)
+unless ``--library`` names another folder; trials find entries there.
 """
 
 from __future__ import annotations
@@ -21,7 +26,6 @@ NAME = "calibrate"
 HELP = "calibrate a camera (interior orientation + distortion) from target images or video"
 
 
-
 def register(parser: argparse.ArgumentParser) -> None:
     """Add the sub-command's arguments."""
     parser.add_argument("camera_id", metavar="CAMERA_ID", help="camera id in the library (e.g. sony-hdr-cx106e-1)")
@@ -31,7 +35,9 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--rows", type=int, default=6, help="inner corners (chessboard) / circle rows / squares")
     parser.add_argument("--cols", type=int, default=9, help="inner corners (chessboard) / circle cols / squares")
     parser.add_argument("--square-m", type=float, default=0.025, help="square size or circle spacing, m")
-    parser.add_argument("--library", type=Path, default=Path("calibration"), help="calibration library folder")
+    parser.add_argument("--library", type=Path, default=None,
+                        help="calibration library folder (default: the user's library, $TRIALPROC_CALIBRATION or "
+                             "~/.local/share/trialproc/calibration)")
     parser.add_argument("--date", default=None, help="calibration date YYYY-MM-DD (default: today)")
     parser.add_argument("--name", default=None, help="optional label: file <date>-<name>.toml")
     parser.add_argument("--subpix-window", type=int, default=11,
@@ -48,34 +54,26 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from .. import __version__
-    from ..errors import CalibrationError
     from ..io.atomic import write_bytes_atomic
     from ..io.calibration_store import CalibrationEntry, write_calibration
     from ..io.images import iter_media_frames
-    from ..photogrammetry.calibrate import calibrate_camera, detect_target, render_coverage_map, select_views
+    from ..photogrammetry.calibrate import CalibrationTarget, calibrate_from_frames, render_coverage_map
+    from ..resources import user_calibration_dir
 
     date = dt.date.fromisoformat(args.date) if args.date else dt.date.today()
-    n_images, views = 0, []
-    for label, img in iter_media_frames(list(args.media), every=args.every):
-        n_images += 1
-        v = detect_target(img, pattern=args.pattern, rows=args.rows, cols=args.cols, square_m=args.square_m,
-                          subpix_window=args.subpix_window, label=label)
-        if v is not None:
-            views.append(v)
-    if not views:
-        raise CalibrationError(
-            f"no {args.pattern} of {args.cols}x{args.rows} found in any of {n_images} image(s); check --pattern, "
-            "--rows/--cols (inner corners for a chessboard) and that the whole target is in view"
-        )
-    res = calibrate_camera(select_views(views, max_views=args.max_views), reject=not args.no_reject)
+    spec = CalibrationTarget(args.pattern, args.rows, args.cols, args.square_m, args.subpix_window)
+    res = calibrate_from_frames(iter_media_frames(list(args.media), every=args.every), spec,
+                                max_views=args.max_views, reject=not args.no_reject,
+                                hint="check --pattern, --rows/--cols (inner corners for a chessboard) and that the "
+                                     "whole target is in view")
     target = {"pattern": args.pattern, "rows": args.rows, "cols": args.cols, "square_m": args.square_m,
               "subpix_window": args.subpix_window}
-    quality = {"first_rms_px": res.first_rms_px, "n_views": len(res.views), "n_images": n_images,
+    quality = {"first_rms_px": res.first_rms_px, "n_views": len(res.views), "n_images": res.n_images,
                "rejected_views": res.rejected, "view_threshold_px": res.threshold_px,
                "views": [v.label for v in res.views]}
     entry = CalibrationEntry(args.camera_id, date, res.model, res.rms_px, args.name, target, quality,
                              {"trialproc": __version__, "opencv": cv2.__version__})
-    path = write_calibration(args.library, entry)
+    path = write_calibration(args.library if args.library is not None else user_calibration_dir(), entry)
     ok, png = cv2.imencode(".png", render_coverage_map(res))
     png_path = path.with_suffix(".coverage.png")
     if ok:

@@ -176,7 +176,7 @@ def _step(v: Array, r: Array, t: Array, tm: float, rate_span_s: float) -> Array:
     """Least-squares ``(d0, d1)`` of ``r = v (d0 + d1 (t - tm))`` (offset only on a short stretch)."""
     if float(np.ptp(t)) >= rate_span_s:
         A = np.stack([v.ravel(), (v * (t - tm)[:, None]).ravel()], axis=1)
-        out: Array = np.linalg.lstsq(A, r.ravel(), rcond=None)[0]
+        out: Array = np.asarray(np.linalg.lstsq(A, r.ravel(), rcond=None)[0], dtype=np.float64)
         return out
     return np.array([float((v * r).sum() / (v**2).sum()), 0.0])
 
