@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from trialproc.errors import InputError, ParameterError
-from trialproc.filters import bandpass, finite_runs, ideal_filter, lowpass
+from trialproc.filters import bandpass, find_gaps, finite_runs, ideal_filter, lowpass
 from trialproc.types import Stream
 
 FS = 100.0
@@ -144,8 +144,10 @@ def test_bad_parameters_are_named():
         bandpass(s, low_hz=2.0, high_hz=1.0)
     with pytest.raises(ParameterError, match="high_hz: must be below the Nyquist frequency 50 Hz"):
         bandpass(s, low_hz=1.0, high_hz=60.0)
-    with pytest.raises(ParameterError, match="low_hz: must be finite and > 0"):
-        bandpass(s, low_hz=0.0, high_hz=1.0)
+    with pytest.raises(ParameterError, match=r"low_hz: must be finite and >= 0, got -0.1"):
+        bandpass(s, low_hz=-0.1, high_hz=1.0)
+    with pytest.raises(ParameterError, match="low_hz: must be finite and >= 0, got nan"):
+        bandpass(s, low_hz=float("nan"), high_hz=1.0)
     with pytest.raises(ParameterError, match="method: must be one of 'ideal', 'butterworth', got 'cheby'"):
         bandpass(s, low_hz=0.1, high_hz=1.0, method="cheby")
     with pytest.raises(ParameterError, match="order: must be an integer from 1 to 12"):
@@ -169,3 +171,71 @@ def test_ideal_filter_is_a_projection(rng):
     high = ideal_filter(x, fs_hz=FS, low_hz=4.0 + 1 / 30, high_hz=FS / 2)
     np.testing.assert_allclose(low + once + high, x, atol=1e-12)
     assert abs(np.dot(once, x - once)) < 1e-9 * np.dot(x, x)
+
+
+def _amplitude(y, t, f, keep):
+    """Amplitude of the f Hz component of y over the samples ``keep``."""
+    return np.abs(np.mean((y * np.exp(-2j * np.pi * f * t))[keep])) * 2
+
+
+@pytest.mark.parametrize("method", ["ideal", "butterworth"])
+def test_band_from_zero_is_a_lowpass(method):
+    # band_hz = [0, high] in trial.toml: the band reaches 0 Hz, so the mean (a steady heel) passes
+    t = np.arange(0, 400, 1 / FS)
+    x = 0.3 + np.sin(2 * np.pi * 0.25 * t) + np.sin(2 * np.pi * 8.0 * t)
+    y = bandpass(_stream(t, a=x), low_hz=0.0, high_hz=2.0, method=method, order=4)
+    ref = lowpass(_stream(t, a=x), cutoff_hz=2.0, method=method, order=4)
+    np.testing.assert_array_equal(y.column("a"), ref.column("a"))
+    assert y.meta["filter"]["low_hz"] == 0.0 and y.meta["filter"]["high_hz"] == 2.0
+    mid = (t > 100) & (t < 300)
+    a = y.column("a")
+    assert abs(np.mean(a[mid]) - 0.3) < 1e-3  # DC passes with gain 1
+    assert abs(_amplitude(a, t, 0.25, mid) - 1.0) < 2e-3  # deep in the pass band: gain 1
+    assert _amplitude(a, t, 8.0, mid) < 1e-3  # far in the stop band: removed
+
+
+@pytest.mark.parametrize("order", [1, 2, 4, 6])
+def test_butterworth_band_from_zero_has_half_gain_at_the_cutoff_for_every_order(order):
+    # forward-backward: |H(fc)|^2 = 1/2 per pass, so 1/2 in amplitude whatever the order
+    t = np.arange(0, 400, 1 / FS)
+    mid = (t > 100) & (t < 300)
+    y = bandpass(_stream(t, a=np.sin(2 * np.pi * 1.5 * t)), low_hz=0.0, high_hz=1.5, method="butterworth",
+                 order=order).column("a")
+    assert abs(_amplitude(y, t, 1.5, mid) - 0.5) < 2e-3
+
+
+def test_butterworth_order_sets_the_roll_off():
+    # an octave above the cutoff the zero-phase gain is 1 / (1 + 2^(2 n)) (|H|^2 of order n, squared by filtfilt)
+    t = np.arange(0, 400, 1 / FS)
+    mid = (t > 100) & (t < 300)
+    fc, f = 1.0, 2.0
+    gains = {}
+    for order in (2, 4):
+        y = lowpass(_stream(t, a=np.sin(2 * np.pi * f * t)), cutoff_hz=fc, method="butterworth",
+                    order=order).column("a")
+        gains[order] = _amplitude(y, t, f, mid)
+        assert gains[order] == pytest.approx(1.0 / (1.0 + (f / fc) ** (2 * order)), rel=2e-2)
+    assert gains[4] < gains[2] / 3
+    assert bandpass(_stream(t, a=np.sin(t)), low_hz=0.1, high_hz=2.0, method="butterworth",
+                    order=3).meta["filter"]["order"] == 3
+
+
+def test_ideal_band_from_zero_keeps_the_mean_exactly():
+    t = np.arange(0, 20, 1 / FS)
+    x = 3.0 + np.sin(2 * np.pi * 0.5 * t) + np.sin(2 * np.pi * 5 * t)
+    y = bandpass(_stream(t, a=x), low_hz=0.0, high_hz=1.0).column("a")
+    np.testing.assert_allclose(y, 3.0 + np.sin(2 * np.pi * 0.5 * t), atol=1e-9)
+    # from 0.05 Hz instead, the mean goes
+    z = bandpass(_stream(t, a=x), low_hz=0.05, high_hz=1.0).column("a")
+    np.testing.assert_allclose(z, np.sin(2 * np.pi * 0.5 * t), atol=1e-9)
+
+
+def test_find_gaps_counts_steps_over_the_factor():
+    t = np.arange(0, 1, 0.01)
+    assert find_gaps(t) == (0, pytest.approx(0.01))
+    t_gap = np.delete(t, np.arange(40, 60))  # 0.21 s step
+    assert find_gaps(t_gap) == (1, pytest.approx(0.21))
+    t_two = np.concatenate([t_gap[:70], t_gap[70:] + 0.014])  # a 0.024 s step: over 1.5 median steps
+    assert find_gaps(t_two) == (2, pytest.approx(0.21))
+    assert find_gaps(t_two, factor=3.0) == (1, pytest.approx(0.21))
+    assert find_gaps([0.0, 1.0]) == (0, 0.0)

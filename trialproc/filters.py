@@ -47,7 +47,7 @@ from ._check import check_option, check_positive
 from .errors import InputError, ParameterError
 from .types import DamageCounter, Stream
 
-__all__ = ["bandpass", "lowpass", "ideal_filter", "sample_rate", "finite_runs"]
+__all__ = ["bandpass", "lowpass", "ideal_filter", "sample_rate", "finite_runs", "find_gaps"]
 
 log = logging.getLogger(__name__)
 
@@ -110,6 +110,30 @@ def finite_runs(t: Any, x: Any, *, max_step_factor: float = 1.5) -> list[tuple[i
     stops = np.flatnonzero(ok & (~next_ok | next_break)) + 1
     runs = [(int(a), int(b)) for a, b in zip(starts, stops, strict=True)]
     return runs
+
+
+def find_gaps(t: Any, *, factor: float = 1.5) -> tuple[int, float]:
+    """Gaps in a record: steps longer than ``factor`` times the median step.
+
+    Parameters
+    ----------
+    t : array_like, shape (n_samples,)
+        Sample times, s, increasing.
+    factor : float
+        A step counts as a gap above ``factor`` x the median step.
+
+    Returns
+    -------
+    n_gaps : int
+        How many steps are gaps (0 for fewer than three samples).
+    longest_s : float
+        The longest step, s (0 for fewer than three samples).
+    """
+    tt = np.asarray(t, dtype=np.float64)
+    if tt.size < 3:
+        return 0, 0.0
+    d = np.diff(tt)
+    return int(np.sum(d > factor * np.median(d))), float(d.max())
 
 
 def ideal_filter(
@@ -287,17 +311,21 @@ def bandpass(
     min_samples: int | None = None,
     strict: bool = False,
 ) -> Stream:
-    """Zero-phase band-pass of some or all columns of a stream.
+    """Zero-phase band-pass of some or all columns of a stream; ``low_hz = 0`` makes it a low-pass.
 
     Parameters
     ----------
     stream : Stream
         Uniformly sampled apart from gaps (see module notes).
     low_hz, high_hz : float
-        Pass band, Hz; ``0 < low_hz < high_hz < fs/2``.
+        Pass band, Hz; ``0 <= low_hz < high_hz < fs/2``. With ``low_hz = 0``
+        the band reaches down to 0 Hz: the result is :func:`lowpass` with
+        ``cutoff_hz = high_hz`` (the mean passes; a ``manifest`` band of
+        ``[0, high]``).
     method : {"ideal", "butterworth"}
         FFT brick wall (MATLAB ``idealfilter`` semantics, thesis 5.5.3) or
-        Butterworth by ``sosfiltfilt`` (gain 1/2 at both cutoffs).
+        Butterworth by ``sosfiltfilt`` (gain 1/2 at both cutoffs, at the
+        single cutoff ``high_hz`` of a low-pass).
     order : int
         Butterworth order per pass (1-12); ignored by ``"ideal"``.
     columns : list of str, optional
@@ -324,7 +352,7 @@ def bandpass(
     InputError
         ``strict=True`` and a segment is too short.
     """
-    check_positive("low_hz", low_hz)
+    check_positive("low_hz", low_hz, strict=False)
     return _filter_stream(
         stream, low_hz=low_hz, high_hz=high_hz, method=method, order=order, columns=columns,
         edge=edge, taper=taper, min_samples=min_samples, strict=strict,

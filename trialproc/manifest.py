@@ -284,7 +284,8 @@ class _Section:
     def finish(self) -> None:
         unknown = sorted(set(self.doc) - self.used)
         if unknown:
-            raise self.err(unknown[0], f"one of the known keys ({', '.join(sorted(self.used))})", unknown[0] + " (unknown key)")
+            raise self.err(unknown[0], f"one of the known keys ({', '.join(sorted(self.used))})",
+                           unknown[0] + " (unknown key)")
 
 
 def _file(sec: _Section, k: str, root: Path, check: bool) -> Path:
@@ -347,8 +348,8 @@ def parse_manifest(doc: Mapping[str, Any], path: str | Path, *, check_files: boo
     """Validate a parsed TOML document (``path`` is where it came from)."""
     path = Path(path).resolve()
     root = path.parent
-    known: set[str] = {"trial", "subject", "ship", "imu", "camera", "sync", "orientation", "processing", "model", "mii", "static",
-             "calibration_target"}
+    known: set[str] = {"trial", "subject", "ship", "imu", "camera", "sync", "orientation", "processing", "model", "mii",
+                       "static", "calibration_target"}
     for k in doc:
         if k not in known:
             raise ManifestError(k, "one of the sections " + ", ".join(sorted(known)), f"{k} (unknown section)", path)
@@ -432,7 +433,8 @@ def parse_manifest(doc: Mapping[str, Any], path: str | Path, *, check_files: boo
         between = ds.get("between")
         if not (isinstance(between, list) and len(between) == 2 and all(isinstance(b, str) for b in between)):
             raise ds.err("between", "two point names", between)
-        dists.append(KnownDistance((between[0], between[1]), ds.number("m", positive=True), ds.number("sigma_m", positive=True)))
+        dists.append(KnownDistance((between[0], between[1]), ds.number("m", positive=True),
+                                   ds.number("sigma_m", positive=True)))
         ds.finish()
     refs = []
     for i, d in enumerate(o.get("reference_points", [])):

@@ -7,7 +7,7 @@ import pytest
 
 from trialproc.errors import InputError, ParameterError
 from trialproc.imu import kinematics as km
-from trialproc.imu.deck import DECK_UNITS, deck_motion
+from trialproc.imu.deck import DECK_UNITS, deck_motion, deck_motion_record, resolve_global_frame
 from trialproc.testing import check_stream_contract
 from trialproc.types import Stream
 
@@ -135,7 +135,58 @@ def test_deck_motion_bad_inputs(setup):
         deck_motion(s, **{**kw, "band_hz": (0.1, 80.0)})
     with pytest.raises(ParameterError, match="filter: must be one of 'ideal', 'butterworth'"):
         deck_motion(s, **{**kw, "filter": "kalman"})
+    with pytest.raises(ParameterError, match="order: must be an integer from 1 to 12, got 13"):
+        deck_motion(s, **{**kw, "band_hz": (0.1, 2.0), "filter": "butterworth", "filter_order": 13})
+    with pytest.raises(ParameterError, match="global_frame: must be one of 'ENU', 'NED', 'NWU', got 'XYZ'"):
+        deck_motion(s, **{**kw, "global_frame": "xyz"})
     with pytest.raises(ParameterError, match=r"ship_imu: needs orientation columns"):
         deck_motion(s.select(["acc_x", "acc_y", "acc_z", "gyr_x", "gyr_y", "gyr_z"]), **kw)
     with pytest.raises(ParameterError, match=r"ship_imu: 'mti-g' lacks column\(s\) \['gyr_x'"):
         deck_motion(s.select(["acc_x", "acc_y", "acc_z", "q_w", "q_x", "q_y", "q_z"]), **kw)
+
+
+def test_auto_global_frame_is_the_logs_own(setup):
+    m, R_ss = setup
+    ned = _imu_stream(m, R_ss, "NED")
+    assert resolve_global_frame("auto", ned) == "NED" and resolve_global_frame("nwu", ned) == "NWU"
+    assert resolve_global_frame("auto", ned.replace(meta={})) == "ENU"  # a log that does not say: ENU
+    kw = dict(position_sensor_m=[0, 0, 0], R_ship_from_sensor=R_ss, points={})
+    auto = deck_motion(ned, global_frame="auto", **kw)["sensor"]
+    np.testing.assert_allclose(auto.column("roll"), m.angles[:, 0], atol=1e-10)
+    with pytest.raises(ParameterError, match="global_frame: must be one of 'ENU', 'NED', 'NWU', got 'ABC'"):
+        resolve_global_frame("auto", ned.replace(meta={"global_frame": "abc"}))
+
+
+def test_filter_order_reaches_the_butterworth_band_pass(setup):
+    m, R_ss = setup
+    kw = dict(position_sensor_m=[0, 0, 0], R_ship_from_sensor=R_ss, global_frame="ENU", points={},
+              band_hz=(0.05, 0.3), filter="butterworth")
+    s = _imu_stream(m, R_ss)
+    by_order = {n: deck_motion(s, filter_order=n, **kw)["sensor"] for n in (2, 4)}
+    # the same as filtering the unfiltered angles with that order: the setting is not dropped on the way
+    raw = deck_motion(s, position_sensor_m=[0, 0, 0], R_ship_from_sensor=R_ss, global_frame="ENU", points={})["sensor"]
+    from trialproc.filters import bandpass
+
+    for n, out in by_order.items():
+        ref = bandpass(raw.select(["roll"]), low_hz=0.05, high_hz=0.3, method="butterworth", order=n)
+        np.testing.assert_allclose(out.column("roll"), ref.column("roll"), atol=1e-12)
+    assert np.abs(by_order[2].column("roll") - by_order[4].column("roll")).max() > 1e-4
+
+
+def test_deck_motion_record_keeps_the_unfiltered_motion_and_its_rms(setup):
+    m, R_ss = setup
+    ankle = np.array([1.0, 2.0, 0.5])
+    rec = deck_motion_record(_imu_stream(m, R_ss), position_sensor_m=[0, 0, 0], R_ship_from_sensor=R_ss,
+                             global_frame="auto", points={"subject": ankle}, band_hz=(0.0, 2.0))
+    assert list(rec.streams) == ["sensor", "subject", "subject_unfiltered"]
+    assert rec.band_hz == (0.0, 2.0) and rec.filter == "ideal" and rec.filter_order == 4
+    raw = rec.streams["subject_unfiltered"]
+    assert raw.meta["band_hz"] is None and rec.streams["subject"].meta["band_hz"] == [0.0, 2.0]
+    np.testing.assert_allclose(raw.column("roll"), m.angles[:, 0], atol=1e-10)
+    # a low-pass from 0 Hz keeps the mean heading, which a band-pass removes
+    yaw = rec.streams["subject"].column("yaw")
+    assert abs(np.mean(yaw) - np.mean(m.angles[:, 2])) < 1e-9 and abs(np.mean(m.angles[:, 2])) > 0.1
+    rms = rec.rms()
+    assert set(rms) == {"sensor", "subject", "subject_unfiltered"}
+    assert rms["subject_unfiltered"]["roll"] == pytest.approx(np.sqrt(np.mean(m.angles[:, 0] ** 2)), rel=1e-9)
+    assert set(rms["subject"]) == {"roll", "pitch", "acc_x", "acc_y", "acc_z"}

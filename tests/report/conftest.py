@@ -283,6 +283,24 @@ def build_inputs(rng: np.random.Generator, *, duration_s: float = 30.0, rate_hz:
     streams["imu_video"] = Stream.from_arrays(tv, plate, {k: ("m/s^2" if k.startswith("acc") else "rad")
                                                           for k in plate}, frame="sensor", source="imu_video",
                                               meta={"summary": chans})
+    # what the posture stage writes: the measured alpha band-passed like the deck motion and the simulated one on
+    # common instants, and the agreement computed from exactly these (trialproc.posture.trial.analyse_posture)
+    from trialproc.filters import bandpass
+    from trialproc.validation.compare import compare_signals
+
+    meas_bp = bandpass(streams["alpha_measured"], low_hz=0.05, high_hz=2.0).column("alpha")
+    agreement = compare_signals(meas_bp, sim, dt=1.0 / rate_hz, max_lag_s=2.0).to_dict()
+    comparison = {"band_hz": [0.05, 2.0], "filter": "ideal", "filter_order": 4, "max_lag_s": 2.0}
+    streams["alpha_compared"] = Stream.from_arrays(
+        t, {"alpha_measured": meas_bp, "alpha_simulated": sim}, {"alpha_measured": "rad", "alpha_simulated": "rad"},
+        frame="sway:port", source="posture:compared", meta={"agreement": agreement, **comparison})
+    # what the mii stage writes: the personnel criteria of the deck motion at the subject
+    from trialproc.validation.criteria import check_nordforsk_task, check_record, motion_statistics
+
+    st = motion_statistics(streams["ship_at_subject"])
+    criteria = [c.to_dict() for c in check_record(streams["ship_at_subject"], standard="stanag4154")
+                + check_nordforsk_task("heavy_manual", vertical_acc_rms=st["vertical_acc_rms"],
+                                       lateral_acc_rms=st["lateral_acc_rms"], roll_rms_rad=st["roll_rms_rad"])]
     dmg = Damage("person_xbus.mtb", 2970, {"counter_gap": DamageEntry(1, 12040, "byte"),
                                            "bad_checksum": DamageEntry(2, 4410, "byte")}).to_dict()
     stab = {c: {"moved": moved and c == "cam2", "change_s": 15.0 if moved and c == "cam2" else None,
@@ -294,10 +312,10 @@ def build_inputs(rng: np.random.Generator, *, duration_s: float = 30.0, rate_hz:
         "ingest_imu": {"imus": {
             "ship": {"file": "ship_mtig.txt", "format": "xsens-ascii", "devices": ["00500A1B"], "samples": len(t),
                      "rate_hz": rate_hz, "t_first_s": 0.0, "t_last_s": float(t[-1]), "columns": ["acc_x"],
-                     "damage": Damage("ship_mtig.txt", len(t)).to_dict()},
+                     "gaps": 0, "longest_step_s": 1.0 / rate_hz, "damage": Damage("ship_mtig.txt", len(t)).to_dict()},
             "person": {"file": "person_xbus.mtb", "format": "xbus-master/mtdata", "devices": ["00300A02"],
                        "samples": len(t_gap), "rate_hz": rate_hz, "t_first_s": 0.0, "t_last_s": float(t[-1]),
-                       "columns": ["acc_x"], "damage": dmg}}},
+                       "columns": ["acc_x"], "gaps": 1, "longest_step_s": 31.0 / rate_hz, "damage": dmg}}},
         "deck_motion": {"band_hz": [0.05, 2.0], "filter": "ideal",
                         "ship_at_subject": {"roll": 0.038, "pitch": 0.011, "acc_x": 0.07, "acc_y": 0.28, "acc_z": 0.42},
                         "ship_at_sensor": {"roll": 0.038, "pitch": 0.011, "acc_x": 0.08, "acc_y": 0.30, "acc_z": 0.45}},
@@ -317,8 +335,7 @@ def build_inputs(rng: np.random.Generator, *, duration_s: float = 30.0, rate_hz:
                                            "source": f"{c}/2010-06-01.toml"} for c in CAMERAS}},
         "angles": {"alpha_gamma_phi": {"rms_rad": 0.0045, "mean_rad": 0.001, "max_abs_rad": 0.015, "n": len(tv)},
                    "pendulum": {"flagged": False, "max_out_of_plane_rad": 0.02}},
-        "posture": {"agreement": {"rmse": 0.012, "bias": 0.0, "fit_percent": 41.0, "r2": 0.6, "correlation": 0.8,
-                                  "lag_s": 0.25, "n": len(t)},
+        "posture": {"agreement": agreement, "comparison": comparison,
                     "identification": {"parameters": [
                         {"name": "wn", "value": 2.02, "sigma": 0.11, "identifiable": True},
                         {"name": "zeta", "value": 1.06, "sigma": 0.2, "identifiable": True},
@@ -328,11 +345,8 @@ def build_inputs(rng: np.random.Generator, *, duration_s: float = 30.0, rate_hz:
             {"model": "graham", "estimator": "rice", "count": 1, "per_minute": 0.4, "risk": "possible"},
             {"model": "boccadamo", "estimator": "rice", "count": 2, "per_minute": 0.7, "risk": "probable"},
             {"model": "active", "estimator": "simulation", "count": 0, "per_minute": 0.0, "risk": "negligible"}],
-                "graham_per_minute": 0.4, "observed": 1, "notes": ["Tipping about the shoe edge, mu 0.7."]},
-        "criteria": {"nordforsk": [{"name": "roll rms", "limit": 0.0698, "value": 0.038, "verdict": "pass",
-                                    "unit": "rad"}],
-                     "stanag": [{"name": "lateral_acc rms", "limit": 0.98, "value": 0.28, "verdict": "pass",
-                                 "unit": "m/s^2"}]},
+                "graham_per_minute": 0.4, "observed": 1, "notes": ["Tipping about the shoe edge, mu 0.7."],
+                "criteria": criteria},
     }
     sync = {"reference": "ship", "clocks": {
         d: {"offset_s": -0.5 + 0.01 * k, "rate": 1.0 + 2e-5 * k, "offset_sigma_s": sync_sigma_s * (0.5 + 0.25 * k),
@@ -370,3 +384,57 @@ def full_report(full_inputs: Any) -> Any:
 def make_inputs(rng: np.random.Generator) -> Any:
     """``make_inputs(**options)``: :func:`build_inputs` with the test's seeded generator."""
     return functools.partial(build_inputs, rng)
+
+
+# ---------------------------------------------------------------- a trial processed by the real pipeline
+
+SAMPLE = Path(__file__).resolve().parents[2] / "sample_data" / "tiny-trial"
+
+IMU_ONLY_MANIFEST = """
+[trial]
+id = "imu-only"
+date = 2010-06-12
+
+[subject]
+mass_kg = 77.3
+height_m = 1.754
+facing = "port"
+ankle_position_m = [2.0, -0.1, 0.9]
+
+[ship]
+name = "San Gaetano"
+length_m = 16.3
+
+[[imu]]
+id = "ship"
+file = "imu/ship_mtig_00500A1B.txt"
+position_m = [1.1, 0.35, 0.9]
+R_ship_from_sensor = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]
+"""
+
+IMU_ONLY_PIPELINE = """
+[pipeline]
+name = "imu_only"
+stages = ["ingest_imu", "deck_motion", "posture", "mii", "export_mcap", "report"]
+"""
+
+
+@pytest.fixture
+def imu_only_trial(tmp_path: Path) -> Path:
+    """A trial folder with the sample trial's ship IMU alone (not processed)."""
+    trial = tmp_path / "trial"
+    (trial / "imu").mkdir(parents=True)
+    shutil.copy(SAMPLE / "imu" / "ship_mtig_00500A1B.txt", trial / "imu")
+    (trial / "trial.toml").write_text(IMU_ONLY_MANIFEST)
+    return trial
+
+
+@pytest.fixture
+def processed_imu_trial(imu_only_trial: Path) -> Path:
+    """:func:`imu_only_trial` processed by ``trialproc process`` (IMU stages, model, MII, MCAP, report)."""
+    from trialproc.cli import main
+
+    pipe = imu_only_trial.parent / "imu_only.toml"
+    pipe.write_text(IMU_ONLY_PIPELINE)
+    assert main(["process", str(imu_only_trial), "--pipeline", str(pipe), "--quiet"]) == 0
+    return imu_only_trial

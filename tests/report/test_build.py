@@ -9,13 +9,11 @@ import numpy as np
 import pytest
 
 from trialproc.errors import ParameterError
-from trialproc.filters import bandpass
 from trialproc.report import cameras, motion, quality
 from trialproc.report._common import DEG, ReportInputs, format_value, grade, worst_status
 from trialproc.report.build import SECTION_BUILDERS, assess_trial, build_report, build_summary_section
 from trialproc.report.figures import Line, Panel, panels_svg
 from trialproc.report.html import render_html
-from trialproc.validation.compare import compare_signals
 
 EXPECTED_FIGURES = {
     "fig-imu-steps", "fig-led", "fig-sync-residuals", "fig-residuals", "fig-alpha-gamma", "fig-imu-video-acc",
@@ -76,52 +74,52 @@ def test_imu_only_trial_has_quality_and_ship_but_no_camera_sections(full_inputs)
     assert titles == ["Trial summary", "Data quality", "Ship motion"]
 
 
-def test_alpha_section_recovers_delay_and_matches_compare_signals(full_inputs, full_report):
+def test_alpha_section_shows_the_posture_stage_figures_and_draws_its_stream(full_inputs, full_report):
     sec = _section(full_report, "Measured against simulated sway")
     rows = _table(sec, "statistic")
-    lag = float(rows["lag (model behind)"][1])
-    assert lag == pytest.approx(0.25, abs=0.01)  # the simulated sway lags by SIM_DELAY_S = 0.25 s
-    # measured alpha band-passed with the trial's band first, as the posture stage compares it
-    meas = bandpass(full_inputs.streams["alpha_measured"], low_hz=0.05, high_hz=2.0, method="ideal")
-    sim = full_inputs.streams["simulation"]
-    a = compare_signals(meas.column("alpha"), np.interp(meas.t, sim.t, sim.column("alpha")), dt=0.01, max_lag_s=5.0)
+    a = full_inputs.summary["posture"]["agreement"]
+    # the stage's numbers, as it computed them (nothing recomputed here)
+    assert rows["RMSE"][1] == format_value(a["rmse"] * DEG) and rows["samples"][1] == str(a["n"])
+    assert rows["normalised fit"][1] == format_value(a["fit_percent"], 3)
+    assert rows["lag (model behind)"][1] == format_value(a["lag_s"], 3)
+    assert a["lag_s"] == pytest.approx(0.25, abs=0.01)  # the simulated sway lags by SIM_DELAY_S = 0.25 s
     assert "band-passed [0.05, 2.0] Hz (ideal)" in sec.paragraphs[0]
-    assert rows["RMSE"][1] == format_value(a.rmse * DEG)
-    assert rows["normalised fit"][1] == format_value(a.fit_percent, 3)
-    assert float(rows["correlation"][1]) == pytest.approx(a.correlation, abs=1e-3)
+    assert "within +-2 s" in sec.tables[0].caption
     ident = _table(sec, "parameter")
     assert ident["wn"][2] == "0.11" and ident["delay_s"][4] == "NO" and ident["zeta"][3] == format_value(
         100 * 0.2 / 1.06, 3)
     assert {f.id for f in sec.figures} == {"fig-alpha", "fig-alpha-xcorr", "fig-alpha-freq"}
-    assert "0.25 s" in sec.figures[1].svg  # the lag is marked on the cross-correlation
+    assert "0.25 s" in sec.figures[1].svg  # the stage's lag is marked on the cross-correlation
 
 
-def test_alpha_section_without_a_band_compares_alpha_as_recorded(full_inputs):
-    summ = {k: v for k, v in full_inputs.summary.items() if k != "deck_motion"}
-    r = dataclasses.replace(full_inputs, summary=summ, streams={k: full_inputs.streams[k] for k in
-                                                                ("alpha_measured", "simulation")})
+def test_alpha_section_numbers_do_not_depend_on_the_streams(full_inputs):
+    # the report draws the stream; a stream that would give other statistics changes no number on the page
+    comp = full_inputs.streams["alpha_compared"]
+    noisy = comp.with_columns({"alpha_measured": comp.column("alpha_measured") + 0.01}, {"alpha_measured": "rad"})
+    r = dataclasses.replace(full_inputs, streams={**full_inputs.streams, "alpha_compared": noisy})
+    a, b = motion.build_alpha_section(full_inputs), motion.build_alpha_section(r)
+    assert _table(a, "statistic") == _table(b, "statistic")
+
+
+def test_alpha_section_of_a_lean_compared_as_recorded_or_low_passed(full_inputs):
+    posture = {**full_inputs.summary["posture"], "comparison": {"band_hz": None, "filter": "ideal", "max_lag_s": 2.0}}
+    r = dataclasses.replace(full_inputs, summary={**full_inputs.summary, "posture": posture})
     sec = motion.build_alpha_section(r)
-    meas, sim = r.streams["alpha_measured"], r.streams["simulation"]
-    a = compare_signals(meas.column("alpha"), np.interp(meas.t, sim.t, sim.column("alpha")), dt=0.01, max_lag_s=5.0)
-    assert _table(sec, "statistic")["RMSE"][1] == format_value(a.rmse * DEG) and "as recorded" in sec.paragraphs[0]
+    assert "compared as recorded" in sec.paragraphs[0]
+    low = {**posture, "comparison": {"band_hz": [0.0, 2.0], "filter": "butterworth", "filter_order": 2,
+                                      "max_lag_s": 2.0}}
+    sec = motion.build_alpha_section(dataclasses.replace(full_inputs, summary={**full_inputs.summary,
+                                                                                "posture": low}))
+    assert "low-passed 2.0 Hz (butterworth, order 2)" in sec.paragraphs[0]
 
 
 def test_alpha_section_without_streams_shows_the_stage_figures(full_inputs):
     r = dataclasses.replace(full_inputs, streams={})
     sec = motion.build_alpha_section(r)
     rows = _table(sec, "statistic")
-    assert rows["lag (model behind)"][1] == "0.25" and rows["normalised fit"][1] == "41"
-    assert rows["RMSE"][1] == format_value(0.012 * DEG) and not sec.figures
-
-
-def test_cross_correlation_peaks_at_the_delay():
-    dt = 0.01
-    t = np.arange(0, 60, dt)
-    rng = np.random.default_rng(4)
-    x = np.convolve(rng.standard_normal(len(t)), np.ones(25) / 25, mode="same")
-    lags, rho = motion.cross_correlation(x, np.roll(x, 37), dt=dt, max_lag_s=1.0)
-    assert lags[np.argmax(rho)] == pytest.approx(0.37, abs=1e-9) and rho.max() == pytest.approx(1.0, abs=0.02)
-    assert lags.min() >= -1.0 and lags.max() <= 1.0
+    a = full_inputs.summary["posture"]["agreement"]
+    assert rows["lag (model behind)"][1] == format_value(a["lag_s"], 3)
+    assert rows["RMSE"][1] == format_value(a["rmse"] * DEG) and not sec.figures
 
 
 @pytest.mark.parametrize(("sigma_s", "verdict"), [(0.003, "ok"), (0.012, "warn"), (0.035, "fail")])
@@ -151,17 +149,20 @@ def test_moved_camera_fails_orientation_and_is_marked_on_its_residuals(make_inpu
     assert still.status == "ok" and len(still.paragraphs) == 1
 
 
-def test_quality_counts_gaps_and_damage(full_inputs, full_report):
-    n, longest = quality.find_gaps(full_inputs.streams["imu_person"].t)
-    assert n == 1 and longest == pytest.approx(0.31, abs=1e-9)
-    assert quality.find_gaps(np.arange(0, 1, 0.01)) == (0, pytest.approx(0.01))
+def test_quality_shows_the_stage_gaps_and_damage(full_inputs, full_report):
     sec = _section(full_report, "Data quality")
     imu = _table(sec, "IMU")
-    assert imu["person"][6] == "1" and imu["ship"][6] == "0"
+    assert list(imu) == ["ship", "person"]  # the manifest's order, whatever order the summary holds
+    assert imu["person"][6] == "1" and imu["ship"][6] == "0" and imu["person"][7] == "0.31"
     assert imu["person"][-1] == "bad_checksum x2 (first at byte 4410); counter_gap x1 (first at byte 12040)"
     cams = _table(sec, "camera")
     assert cams["cam3"][5] == "1" and cams["cam1"][3] == "90"
     assert sec.status == "warn" and [f.id for f in sec.figures] == ["fig-imu-steps", "fig-led"]
+    # the number of gaps is the ingest stage's, not counted again from the stream
+    imus = {k: dict(v) for k, v in full_inputs.summary["ingest_imu"]["imus"].items()}
+    imus["ship"]["gaps"] = 7
+    r = dataclasses.replace(full_inputs, summary={**full_inputs.summary, "ingest_imu": {"imus": imus}})
+    assert _table(quality.build_quality_section(r), "IMU")["ship"][6] == "7"
 
 
 def test_imu_video_verdict_against_the_mtx_accuracy(full_inputs):
@@ -181,16 +182,21 @@ def test_imu_video_figure_shows_alpha_against_gamma_plus_phi(full_report):
     assert plate["roll"][4] == "deg" and plate["acc_x"][4] == "m/s^2"
 
 
-def test_criteria_computed_from_the_stream_when_the_stage_gave_none(full_inputs):
-    summ = {k: v for k, v in full_inputs.summary.items() if k != "criteria"}
-    r = dataclasses.replace(full_inputs, summary=summ)
-    rows = {(c[0], c[1]): c for c in motion.criteria_rows(r)}
+def test_criteria_rows_show_the_mii_stage_checks(full_inputs):
+    rows = {(c[0], c[1]): c for c in motion.criteria_rows(full_inputs)}
     roll = full_inputs.streams["ship_at_subject"].column("roll")
     stanag = rows[("stanag4154", "roll (rms)")]
     assert stanag[2] == "4" and stanag[3] == format_value(np.std(roll) * DEG) and stanag[5] == "pass"
     assert rows[("nordforsk:heavy_manual", "roll (rms)")][2] == "4"
-    given = motion.criteria_rows(full_inputs)
-    assert given[0] == ["nordforsk", "roll rms", format_value(0.0698 * DEG), format_value(0.038 * DEG), "deg", "pass"]
+    crit = [{"standard": "stanag4154", "quantity": "roll", "measure": "rms", "value": 0.1, "limit": 0.0698,
+             "unit": "rad", "passed": False}]
+    r = dataclasses.replace(full_inputs, summary={**full_inputs.summary, "mii": {"criteria": crit}})
+    assert motion.criteria_rows(r) == [["stanag4154", "roll (rms)", format_value(0.0698 * DEG),
+                                        format_value(0.1 * DEG), "deg", "EXCEEDED"]]
+    assert motion.build_ship_section(r).status == "warn"
+    # no mii stage: no criteria, and none made up from the stream
+    r = dataclasses.replace(full_inputs, summary={k: v for k, v in full_inputs.summary.items() if k != "mii"})
+    assert motion.criteria_rows(r) == [] and motion.build_ship_section(r).status == "info"
 
 
 def test_ship_section_tables_and_figures(full_report):
@@ -289,40 +295,40 @@ def test_interior_orientation_shows_sigmas_and_views(full_inputs):
 
 
 def test_identified_model_is_drawn_beside_the_designed_one(full_inputs):
-    streams = {k: full_inputs.streams[k] for k in ("alpha_measured", "simulation")}
-    streams["simulation_identified"] = full_inputs.streams["simulation"]
-    sec = motion.build_alpha_section(dataclasses.replace(full_inputs, streams=streams))
+    comp = full_inputs.streams["alpha_compared"]
+    comp = comp.with_columns({"alpha_identified": comp.column("alpha_simulated")}, {"alpha_identified": "rad"})
+    sec = motion.build_alpha_section(dataclasses.replace(full_inputs, streams={"alpha_compared": comp}))
     texts = _svg_texts(sec.figures[0].svg)
     assert "alpha, identified model" in texts and "alpha simulated" in texts and "ship roll" not in texts
 
 
-def test_alpha_records_that_do_not_overlap_give_no_section_but_no_crash(full_inputs):
-    from trialproc.types import Stream
+def test_alpha_records_that_do_not_overlap_give_no_figure_but_no_crash(full_inputs):
+    comp = full_inputs.streams["alpha_compared"]
+    apart = comp.with_columns({"alpha_measured": np.full(len(comp), np.nan)}, {"alpha_measured": "rad"})
+    summ = {k: v for k, v in full_inputs.summary.items() if k != "posture"}
+    # no agreement from the stage (it could not compare) and none in the stream: no section
+    bare = apart.replace(meta={})
+    assert motion.build_alpha_section(dataclasses.replace(full_inputs, streams={"alpha_compared": bare},
+                                                          summary=summ)) is None
+    kept = motion.build_alpha_section(dataclasses.replace(full_inputs, streams={"alpha_compared": apart}))
+    assert not kept.figures
+    assert _table(kept, "statistic")["lag (model behind)"][1] == format_value(
+        full_inputs.summary["posture"]["agreement"]["lag_s"], 3)  # the stage's own figures
+    # the stream alone carries the stage's figures in its meta
+    alone = motion.build_alpha_section(ReportInputs("t", {}, {"alpha_compared": comp}))
+    assert _table(alone, "statistic")["RMSE"][1] == format_value(comp.meta["agreement"]["rmse"] * DEG)
 
-    sim = full_inputs.streams["simulation"]
-    later = Stream.from_arrays(sim.t + 1000.0, {"alpha": sim.column("alpha")}, {"alpha": "rad"}, frame="ship",
-                               source="simulation")
-    streams = {"alpha_measured": full_inputs.streams["alpha_measured"], "simulation": later}
-    summ = {k: v for k, v in full_inputs.summary.items() if k not in ("posture", "deck_motion")}
-    assert motion.build_alpha_section(dataclasses.replace(full_inputs, streams=streams, summary=summ)) is None
-    kept = motion.build_alpha_section(dataclasses.replace(full_inputs, streams=streams))
-    assert not kept.figures and "do not overlap" in kept.paragraphs[-1]
-    assert _table(kept, "statistic")["lag (model behind)"][1] == "0.25"  # the stage's own figures
 
-
-def test_event_residuals_from_the_final_clocks_when_the_stage_gave_none():
+def test_event_residuals_are_the_sync_stages():
     clocks = {"cam1": {"offset_s": -0.5, "rate": 1.0001}, "ship": {"offset_s": 0.0, "rate": 1.0}}
     events = [{"device": "cam1", "kind": "switch", "t_device": 10.0, "t_trial": 9.4995},
-              {"device": "cam1", "kind": "led", "t_device": 2.0, "t_trial": 1.5, "residual_s": 0.004},
-              {"device": "cam9", "kind": "led", "t_device": 2.0, "t_trial": 1.5}]
-    out = quality.with_residuals(events, clocks)
-    assert out[0]["residual_s"] == pytest.approx(-0.5 + 1.0001 * 10.0 - 9.4995, abs=1e-12)  # 1.5 ms
-    assert out[1]["residual_s"] == 0.004 and "residual_s" not in out[2] and "residual_s" not in events[0]
+              {"device": "cam1", "kind": "led", "t_device": 2.0, "t_trial": 1.5, "residual_s": 0.004}]
     r = ReportInputs("t", {"sync": {"reference": "ship", "events": events}}, sync={"reference": "ship",
                                                                                    "clocks": clocks})
     sec = quality.build_sync_section(r)
     rows = [t for t in sec.tables if t.columns[0] == "device" and "event" in t.columns][0].rows
-    assert [row[-1] for row in rows] == ["1.5", "4", "n/a"] and [f.id for f in sec.figures] == ["fig-sync-residuals"]
+    # an event the stage gave no residual shows none: the report does not map it through the clocks itself
+    assert [row[-1] for row in rows] == ["n/a", "4"] and [f.id for f in sec.figures] == ["fig-sync-residuals"]
 
 
 def test_summary_lists_the_stages_by_name_whatever_the_run_order(full_inputs):

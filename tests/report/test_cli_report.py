@@ -1,4 +1,4 @@
-"""``trialproc report TRIAL_DIR``: the report rebuilt from ``out/`` alone, and its error when nothing was processed."""
+"""``trialproc report TRIAL_DIR``: the report rebuilt from ``out/`` alone, only from one complete run."""
 
 from __future__ import annotations
 
@@ -7,35 +7,14 @@ import json
 import pytest
 
 from trialproc.cli import main
-from trialproc.errors import MissingInputError
-
-MANIFEST = """
-[trial]
-id = "cli-report"
-date = 2010-06-12
-
-[subject]
-mass_kg = 77.3
-height_m = 1.754
-facing = "port"
-ankle_position_m = [2.0, -0.1, 0.9]
-
-[ship]
-name = "San Gaetano"
-length_m = 16.3
-
-[[imu]]
-id = "ship"
-file = "imu/ship.txt"
-position_m = [1.1, 0.35, 0.9]
-R_ship_from_sensor = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
-"""
+from trialproc.errors import InputError, MissingInputError
+from trialproc.runner.generation import check_generation
 
 
 @pytest.fixture
-def trial_dir(tmp_path):
-    (tmp_path / "trial.toml").write_text(MANIFEST)
-    return tmp_path
+def trial_dir(imu_only_trial):
+    """The IMU-only trial, not processed."""
+    return imu_only_trial
 
 
 def test_report_without_a_processed_trial_is_a_clear_error(trial_dir, capsys):
@@ -46,19 +25,47 @@ def test_report_without_a_processed_trial_is_a_clear_error(trial_dir, capsys):
         main(["--debug", "report", str(trial_dir)])
 
 
-def test_report_is_rebuilt_from_out_without_recomputing(trial_dir, full_inputs, capsys):
+def test_report_of_a_processed_trial_is_the_stages_page(processed_imu_trial, capsys):
+    out = processed_imu_trial / "out"
+    before = (out / "report.html").read_bytes()
+    assert main(["report", str(processed_imu_trial)]) == 0
+    assert "report.html" in capsys.readouterr().out
+    # the same outputs give the same page as the report stage wrote, so out/ stays one complete generation
+    assert (out / "report.html").read_bytes() == before and check_generation(out).ok
+    doc = before.decode()
+    assert "trialproc validation report: imu-only" in doc and "San Gaetano (16.3 m)" in doc
+    for fid in ("fig-ship-ts", "fig-ship-psd", "fig-mii"):
+        assert f'id="{fid}"' in doc
+    assert "stanag4154" in doc and "nordforsk:heavy_manual" in doc  # the mii stage's criteria
+
+
+def test_report_of_a_mixed_out_is_refused_unless_asked(processed_imu_trial, capsys):
+    out = processed_imu_trial / "out"
+    stream = out / "streams" / "ship_at_sensor.parquet"
+    stream.write_bytes((out / "streams" / "ship_at_subject.parquet").read_bytes())  # a file of another run
+    assert main(["report", str(processed_imu_trial)]) == 2
+    err = capsys.readouterr().err
+    assert "is mixed" in err and "streams/ship_at_sensor.parquet changed" in err and "--allow-mixed" in err
+    with pytest.raises(InputError, match=r"is mixed: .*rerun 'trialproc process .*--allow-mixed"):
+        main(["--debug", "report", str(processed_imu_trial)])
+    assert main(["report", str(processed_imu_trial), "--allow-mixed"]) == 0
+    assert "warning: " in capsys.readouterr().err
+
+
+def test_report_of_an_out_without_a_generation_is_refused(trial_dir, full_inputs, capsys):
     from trialproc.io.streams import write_stream
 
     out = trial_dir / "out"
     out.mkdir()
     (out / "summary.json").write_text(json.dumps(full_inputs.summary))
     (out / "sync.json").write_text(json.dumps(full_inputs.sync))
-    for name in ("ship_at_subject", "ship_at_subject_unfiltered", "alpha_measured", "simulation"):
+    for name in ("ship_at_subject", "ship_at_subject_unfiltered", "alpha_compared"):
         write_stream(full_inputs.streams[name], out / "streams" / f"{name}.parquet")
-    assert main(["report", str(trial_dir)]) == 0
-    assert "report.html" in capsys.readouterr().out
+    assert main(["report", str(trial_dir)]) == 2
+    assert "holds no processed run" in capsys.readouterr().err and not (out / "report.html").exists()
+    # built anyway on request, from out/ alone
+    assert main(["report", str(trial_dir), "--allow-mixed"]) == 0
     doc = (out / "report.html").read_text()
-    assert "trialproc validation report: cli-report" in doc and "San Gaetano (16.3 m)" in doc
     for fid in ("fig-ship-ts", "fig-ship-psd", "fig-alpha", "fig-alpha-xcorr", "fig-alpha-freq", "fig-sync-residuals"):
         assert f'id="{fid}"' in doc
     # the orientation summary is there but no residual stream: the section stands without its figure

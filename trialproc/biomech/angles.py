@@ -56,6 +56,8 @@ __all__ = [
     "check_alpha_gamma_phi",
     "PendulumCheck",
     "check_inverted_pendulum",
+    "BodyAngles",
+    "measure_body_angles",
 ]
 
 FACINGS = ("port", "starboard", "forward", "aft")
@@ -449,6 +451,154 @@ def check_inverted_pendulum(
         float(np.nanmax(dh)) if np.isfinite(dh).any() else float("nan"),
         float(holds.mean()) if holds.size else 0.0,
     )
+
+
+@dataclass(frozen=True)
+class BodyAngles:
+    """The subject's lean angles of one trial (:func:`measure_body_angles`).
+
+    Attributes
+    ----------
+    facing : str
+    phi : Stream
+        ``phi`` (rad), the deck's tilt in the sway plane, at the deck stream's instants.
+    alpha : Stream or None
+        :func:`alpha_from_imu` of the person's MTx (None without one).
+    gamma : Stream or None
+        :func:`gamma_from_led` of the subject's LED (None without cameras or
+        when no stretch of points is the subject's LED).
+    subject_led : Stream or None
+        The LED points taken as the subject's (ship frame, m).
+    n_led_points : int or None
+        How many LED points are the subject's (None: no LED points given).
+    pendulum : PendulumCheck or None
+        :func:`check_inverted_pendulum` of gamma, its constant out-of-plane
+        angle (where the LED sits) removed.
+    led_offset_rad : float
+        That constant angle (median of gamma's ``out_of_plane``); NaN without gamma.
+    residual : AngleResidual or None
+        ``alpha - (gamma + phi)`` at gamma's instants (needs alpha and gamma).
+    """
+
+    facing: str
+    phi: Stream
+    alpha: Stream | None = None
+    gamma: Stream | None = None
+    subject_led: Stream | None = None
+    n_led_points: int | None = None
+    pendulum: PendulumCheck | None = None
+    led_offset_rad: float = float("nan")
+    residual: AngleResidual | None = None
+
+    def summary(self) -> dict[str, Any]:
+        """Key figures for ``summary.json`` (rad, m, s)."""
+        out: dict[str, Any] = {"facing": self.facing}
+        if self.subject_led is not None and self.n_led_points:
+            led = self.subject_led
+            out["subject_led"] = {"n": self.n_led_points, "t_first_s": float(led.t[0]), "t_last_s": float(led.t[-1])}
+        elif self.n_led_points is not None:
+            out["subject_led"] = {"n": 0, "note": "no stretch of LED points looks like the subject's LED"}
+        if self.pendulum is not None:
+            pend = self.pendulum
+            out["pendulum"] = {"flagged": bool(not np.all(pend.holds)), "fraction_holding": pend.fraction_holding,
+                               "led_offset_rad": self.led_offset_rad,
+                               "max_out_of_plane_rad": pend.max_out_of_plane_rad}
+        if self.residual is not None:
+            out["alpha_gamma_phi"] = self.residual.to_dict()
+        return out
+
+
+def _ship_heading_alpha(person_imu: Stream, deck: Stream, *, facing: str,
+                        R_body_from_sensor: NDArray[np.float64] | None) -> Stream:
+    """alpha in the ship's sway plane: the ship's heading (ENU) carried into the person IMU's global frame."""
+    from ..imu.kinematics import R_enu_from_global
+
+    R = R_enu_from_global(str(person_imu.meta.get("global_frame", "ENU")))
+    yaw = np.interp(person_imu.t, deck.t, np.unwrap(deck.column("yaw"))) - np.arctan2(R[1, 0], R[0, 0])
+    alpha = alpha_from_imu(person_imu, facing=facing, R_body_from_sensor=R_body_from_sensor, ship_yaw=yaw)
+    return alpha.replace(source="angles:alpha")
+
+
+def measure_body_angles(
+    deck: Stream,
+    /,
+    *,
+    facing: str,
+    person_imu: Stream | None = None,
+    R_body_from_sensor: Any = None,
+    led_points: Stream | None = None,
+    ankle_m: Sequence[float] = (0.0, 0.0, 0.0),
+    max_out_of_plane_rad: float = float(np.deg2rad(2.0)),
+    max_height_change_m: float = 0.03,
+    min_led_points: int = 10,
+) -> BodyAngles:
+    """gamma from the LED, alpha from the MTx, phi from the deck, and the checks on them (thesis 5.4-5.5).
+
+    Parameters
+    ----------
+    deck : Stream
+        Deck motion at the subject, unfiltered (``roll``, ``pitch``, ``yaw`` in
+        rad; :func:`trialproc.imu.deck.deck_motion`), on the trial clock.
+    facing : {"port", "starboard", "forward", "aft"}
+        Where the subject faces.
+    person_imu : Stream, optional
+        The person's MTx on the trial clock (orientation columns,
+        ``meta["global_frame"]``); alpha is measured in the ship's sway plane
+        (the ship's heading from ``deck``).
+    R_body_from_sensor : array_like, shape (3, 3), optional
+        Mounting of the MTx (:func:`alpha_from_imu`).
+    led_points : Stream, optional
+        Triangulated LED points (``x, y, z`` in m, ship frame); the subject's
+        stretch is found by :func:`trialproc.biomech.subject_led.subject_led_segment`.
+    ankle_m : sequence of 3 floats
+        Ankle point, ship frame, m.
+    max_out_of_plane_rad, max_height_change_m : float
+        Limits of :func:`check_inverted_pendulum`.
+    min_led_points : int
+        Fewest LED points that make a gamma record.
+
+    Returns
+    -------
+    BodyAngles
+
+    Raises
+    ------
+    ParameterError
+        Bad facing, rotation, columns or limits.
+    """
+    from .subject_led import subject_led_segment
+
+    check_option("facing", facing, FACINGS)
+    phi = Stream.from_arrays(deck.t, {"phi": phi_from_ship_attitude(deck.column("roll"), deck.column("pitch"),
+                                                                    facing=facing)}, {"phi": "rad"},
+                             frame=f"sway:{facing}", source="angles:phi")
+    alpha = None
+    if person_imu is not None:
+        R_bs = None if R_body_from_sensor is None else np.asarray(R_body_from_sensor, dtype=np.float64)
+        alpha = _ship_heading_alpha(person_imu, deck, facing=facing, R_body_from_sensor=R_bs)
+    if led_points is None:
+        return BodyAngles(facing, phi, alpha)
+    ankle = np.asarray(ankle_m, dtype=np.float64)
+    sel = subject_led_segment(led_points, ankle)
+    if sel.sum() < min_led_points:
+        return BodyAngles(facing, phi, alpha, n_led_points=0)
+    led = led_points.replace(data=led_points.data[sel])
+    gamma = gamma_from_led(led.select(["x", "y", "z"]), tuple(float(v) for v in ankle), facing=facing)
+    gamma = gamma.replace(source="angles:gamma")
+    # the LED is worn off the sway plane (on the hip, towards the cameras): its constant out-of-plane
+    # angle is where it sits, only a change of it is a lean out of the plane
+    oop = gamma.column("out_of_plane")
+    offset = float(np.nanmedian(oop))
+    lean = gamma.with_columns({"out_of_plane": oop - np.nanmedian(oop)}, {"out_of_plane": "rad"})
+    pend = check_inverted_pendulum(lean, max_out_of_plane_rad=max_out_of_plane_rad,
+                                   max_height_change_m=max_height_change_m)
+    residual = None
+    if alpha is not None:
+        a = np.interp(gamma.t, alpha.t, alpha.column("alpha"), left=np.nan, right=np.nan)
+        f = np.interp(gamma.t, phi.t, phi.column("phi"), left=np.nan, right=np.nan)
+        ok = np.isfinite(a) & np.isfinite(f)
+        residual = check_alpha_gamma_phi(a[ok], gamma.column("gamma")[ok], f[ok])
+    return BodyAngles(facing, phi, alpha, gamma, led, int(sel.sum()), pend, offset, residual)
 
 
 def _check_rotation(name: str, R: Any) -> NDArray[np.float64]:

@@ -27,6 +27,7 @@ equal the Euler-angle rates only for small angles
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -48,7 +49,8 @@ from .kinematics import (
     transfer_acceleration,
 )
 
-__all__ = ["deck_motion", "DECK_UNITS", "orientation_from_stream"]
+__all__ = ["deck_motion", "deck_motion_record", "DeckMotionRecord", "DECK_UNITS", "orientation_from_stream",
+           "resolve_global_frame"]
 
 Array = NDArray[np.float64]
 
@@ -102,6 +104,18 @@ def orientation_from_stream(stream: Stream) -> Array:
     return R
 
 
+def resolve_global_frame(global_frame: str, ship_imu: Stream) -> str:
+    """The Xsens global frame to use: ``global_frame``, or for ``"auto"`` what the log says (ENU if nothing).
+
+    Raises
+    ------
+    ParameterError
+        Not one of ``ENU``, ``NED``, ``NWU`` (or ``auto``), given or found in the log.
+    """
+    frame = str(ship_imu.meta.get("global_frame", "ENU")) if global_frame == "auto" else str(global_frame)
+    return str(check_option("global_frame", frame.upper(), GLOBAL_FRAMES))
+
+
 def _vectors(stream: Stream, prefix: str) -> Array:
     names = [f"{prefix}_{a}" for a in "xyz"]
     missing = [c for c in names if c not in stream.data.columns]
@@ -145,6 +159,7 @@ def deck_motion(
     points: Mapping[str, Any],
     band_hz: tuple[float, float] | None = None,
     filter: str = "ideal",
+    filter_order: int = 4,
     derivative: str | None = None,
     g: float = STANDARD_GRAVITY,
     strict: bool = False,
@@ -161,14 +176,19 @@ def deck_motion(
         IMU position in the ship frame, m.
     R_ship_from_sensor : array_like, shape (3, 3)
         Mounting rotation of the IMU (``v_ship = R @ v_sensor``).
-    global_frame : {"ENU", "NED", "NWU"}
-        Xsens global frame of the orientation columns.
+    global_frame : {"ENU", "NED", "NWU", "auto"}
+        Xsens global frame of the orientation columns; ``"auto"`` takes the
+        log's own ``meta["global_frame"]``, else ENU (:func:`resolve_global_frame`).
     points : mapping of str to array_like, shape (3,)
         Named points in the ship frame, m (e.g. ``{"subject": ankle_position_m}``).
     band_hz : (float, float), optional
-        Band-pass applied to angles, rates and accelerations; ``None`` = unfiltered.
+        Band-pass applied to angles, rates and accelerations; ``None`` =
+        unfiltered; a low edge of 0 makes it a low-pass (the mean heel, trim
+        and heading stay).
     filter : {"ideal", "butterworth"}
         Band-pass method (:func:`trialproc.filters.bandpass`).
+    filter_order : int
+        Butterworth order per pass (1-12; ignored by the ideal filter).
     derivative : {"central", "spectral"}, optional
         How ``*_acc`` angular accelerations are taken from the rates; default
         ``"spectral"`` inside the band with the ideal filter, else ``"central"``.
@@ -197,7 +217,7 @@ def deck_motion(
     """
     p_sensor = check_finite("position_sensor_m", check_shape("position_sensor_m", position_sensor_m, (3,)))
     R_ss = _check_rotation(np.asarray(R_ship_from_sensor, dtype=np.float64))
-    check_option("global_frame", str(global_frame).upper(), GLOBAL_FRAMES)
+    global_frame = resolve_global_frame(global_frame, ship_imu)
     check_option("filter", filter, ("ideal", "butterworth"))
     if derivative is None:
         derivative = "spectral" if (filter == "ideal" and band_hz is not None) else "central"
@@ -220,7 +240,8 @@ def deck_motion(
     units = {k: DECK_UNITS[k] for k in cols}
     base = Stream.from_arrays(ship_imu.t, cols, units, frame="ship", source=f"deck:{ship_imu.source}")
     if band_hz is not None:
-        base = bandpass(base, low_hz=float(band_hz[0]), high_hz=float(band_hz[1]), method=filter, strict=strict)
+        base = bandpass(base, low_hz=float(band_hz[0]), high_hz=float(band_hz[1]), method=filter, order=filter_order,
+                        strict=strict)
     omega = np.column_stack([base.column(f"{a}_rate") for a in _ANGLES])
     spectral_band = tuple(band_hz) if (band_hz is not None and derivative == "spectral") else None
     omega_dot = differentiate(omega, base.t, method=derivative, band_hz=spectral_band)  # type: ignore[arg-type]
@@ -244,3 +265,71 @@ def deck_motion(
             meta={**meta, "point": name, "position_m": p.tolist()},
         )
     return out
+
+
+@dataclass(frozen=True)
+class DeckMotionRecord:
+    """What the ``deck_motion`` stage writes: the deck motion at the sensor and the points, and before the band-pass.
+
+    Attributes
+    ----------
+    streams : Mapping[str, Stream]
+        ``"sensor"`` and one entry per point, band-passed, then
+        ``"<point>_unfiltered"`` for each point: the same motion without the
+        band-pass (the report's before/after figures). Columns :data:`DECK_UNITS`.
+    band_hz : (float, float) or None
+    filter : str
+    filter_order : int
+    """
+
+    streams: Mapping[str, Stream]
+    band_hz: tuple[float, float] | None
+    filter: str
+    filter_order: int
+
+    def rms(self) -> dict[str, dict[str, float]]:
+        """RMS (finite samples; NaN if none) of roll, pitch and the accelerations of every stream."""
+        return {name: {c: _rms(s.column(c)) for c in ("roll", "pitch", "acc_x", "acc_y", "acc_z") if c in s.data}
+                for name, s in self.streams.items()}
+
+
+def _rms(x: Array) -> float:
+    x = x[np.isfinite(x)]
+    return float(np.sqrt(np.mean(x**2))) if len(x) else float("nan")
+
+
+def deck_motion_record(
+    ship_imu: Stream,
+    *,
+    position_sensor_m: Any,
+    R_ship_from_sensor: Any,
+    global_frame: str,
+    points: Mapping[str, Any],
+    band_hz: tuple[float, float] | None,
+    filter: str = "ideal",
+    filter_order: int = 4,
+) -> DeckMotionRecord:
+    """:func:`deck_motion` band-passed, plus each point's motion before the band-pass.
+
+    Parameters
+    ----------
+    ship_imu, position_sensor_m, R_ship_from_sensor, global_frame, points, band_hz, filter, filter_order
+        As in :func:`deck_motion` (``global_frame="auto"``: the log's own).
+
+    Returns
+    -------
+    DeckMotionRecord
+
+    Raises
+    ------
+    ParameterError
+        As :func:`deck_motion`.
+    """
+    common: dict[str, Any] = dict(position_sensor_m=position_sensor_m, R_ship_from_sensor=R_ship_from_sensor,
+                                  global_frame=resolve_global_frame(global_frame, ship_imu), points=points)
+    streams = deck_motion(ship_imu, band_hz=band_hz, filter=filter, filter_order=filter_order, **common)
+    raw = deck_motion(ship_imu, band_hz=None, **common)
+    for name in points:
+        streams[f"{name}_unfiltered"] = raw[name]
+    band = None if band_hz is None else (float(band_hz[0]), float(band_hz[1]))
+    return DeckMotionRecord(streams, band, filter, filter_order)

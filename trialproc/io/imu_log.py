@@ -16,14 +16,17 @@ like and what to do instead (the ``mne.io.read_raw`` pattern).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from ..errors import FormatError, MissingInputError
-from ..types import Damage
+from ..types import Damage, Stream
 from .xsens_log import XsensLog
 from .xsens_mtb import LegacyMode
 
-__all__ = ["read_imu_log", "sniff_imu_log", "KINDS"]
+__all__ = ["read_imu_log", "read_trial_imu", "TrialImu", "sniff_imu_log", "KINDS"]
 
 #: what :func:`sniff_imu_log` can answer
 KINDS = ("xbus", "mcap", "text")
@@ -154,6 +157,91 @@ def read_imu_log(
 
         return read_xsens_ascii(p, strict=strict)
     raise FormatError(p, 0, _what_it_is(head, ext), _hint(ext, head))
+
+
+@dataclass(frozen=True)
+class TrialImu:
+    """One ``[[imu]]`` log of a trial as the pipeline keeps it.
+
+    Attributes
+    ----------
+    stream : Stream
+        The named device (or the one with most samples), ``source`` the IMU's
+        id; ``meta`` adds ``file``, ``format`` and ``device_id``.
+    others : Mapping[str, Stream]
+        The log's other single devices by device id, non-empty ones only
+        (a deck-fixed MTx on the same Xbus helps the sync), ``source``
+        ``"<imu id>/<device id>"``.
+    damage : Damage
+        What the reader recovered from.
+    format : str
+        The log's format (``XsensLog.format``).
+    devices : tuple of str
+        Every device the log holds, sorted.
+    file_name : str
+        The log's file name.
+    """
+
+    stream: Stream
+    others: Mapping[str, Stream]
+    damage: Damage
+    format: str
+    devices: tuple[str, ...]
+    file_name: str
+
+    def summary(self) -> dict[str, Any]:
+        """Key figures for ``summary.json``: samples, rate, span, gaps, columns and the damage report."""
+        from ..filters import find_gaps, sample_rate
+
+        t = self.stream.t
+        gaps, longest = find_gaps(t)
+        return {
+            "file": self.file_name,
+            "format": self.format,
+            "devices": list(self.devices),
+            "samples": len(self.stream),
+            "rate_hz": round(sample_rate(t), 6) if len(t) > 1 else float("nan"),
+            "t_first_s": float(t[0]) if len(t) else None,
+            "t_last_s": float(t[-1]) if len(t) else None,
+            "gaps": gaps,
+            "longest_step_s": longest,
+            "columns": list(self.stream.data.columns),
+            "damage": self.damage.to_dict(),
+        }
+
+
+def read_trial_imu(path: str | Path, /, *, imu_id: str, device: str | None = None) -> TrialImu:
+    """Read one trial IMU log: every device, the named one kept as the IMU's stream.
+
+    Parameters
+    ----------
+    path : path-like
+        Any log :func:`read_imu_log` reads.
+    imu_id : str
+        The ``[[imu]].id`` (the stream's ``source``).
+    device : str, optional
+        Device id to keep (case-insensitive); default the device with most samples.
+
+    Returns
+    -------
+    TrialImu
+
+    Raises
+    ------
+    MissingInputError, FormatError
+        As :func:`read_imu_log`.
+    InputError
+        ``device`` is not in the log.
+    """
+    p = Path(path)
+    log, damage = read_imu_log(p)  # every device: a second, deck-fixed one helps sync
+    key = device.upper() if device else max(log.devices, key=lambda k: len(log.devices[k]))
+    stream = log.device(key)
+    stream = stream.replace(source=imu_id, meta={**stream.meta, "file": p.name, "format": log.format,
+                                                 "device_id": key})
+    others = {dev: other.replace(source=f"{imu_id}/{dev}") for dev, other in log.devices.items()
+              if dev != key and len(other) and "/" not in dev}
+    return TrialImu(stream, others, damage, log.format, tuple(sorted(log.devices)), p.name)
 
 
 def _what_it_is(head: bytes, ext: str) -> str:

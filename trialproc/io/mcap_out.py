@@ -14,6 +14,7 @@ start, from the manifest date or GPS) plus the trial time.
 from __future__ import annotations
 
 import base64
+import datetime as dt
 import heapq
 import json
 import math
@@ -28,7 +29,8 @@ from numpy.typing import NDArray
 from ..types import Stream
 from .atomic import atomic_path
 
-__all__ = ["CameraEntry", "Trajectory", "ImageFrame", "write_trial_mcap", "FOXGLOVE_SCHEMAS"]
+__all__ = ["CameraEntry", "Trajectory", "ImageFrame", "write_trial_mcap", "FOXGLOVE_SCHEMAS", "read_mcap_cameras",
+           "trajectories_from_streams", "t0_unix_from_date"]
 
 _TIME = {
     "type": "object",
@@ -162,9 +164,9 @@ def _stream_schema(name: str, s: Stream) -> dict[str, Any]:
 def _stream_messages(topic: str, s: Stream, t0_ns: int) -> Iterator[tuple[int, str, bytes]]:
     cols = [str(c) for c in s.data.columns]
     values = s.data.to_numpy(dtype=np.float64)
-    for t, row in zip(s.t, values):
+    for t, row in zip(s.t, values, strict=True):
         msg: dict[str, float | None] = {"t": float(t)}
-        for c, v in zip(cols, row):
+        for c, v in zip(cols, row, strict=True):
             msg[c] = float(v) if math.isfinite(v) else None
         yield t0_ns + int(round(t * 1e9)), topic, json.dumps(msg, separators=(",", ":")).encode()
 
@@ -266,7 +268,7 @@ def _trajectory_messages(trajs: Sequence[Trajectory], t0_ns: int) -> Iterator[tu
     for tr in trajs:
         r, g, b, a = tr.color
         d = 2 * tr.radius_m
-        for t, p in zip(tr.t, tr.xyz):
+        for t, p in zip(tr.t, tr.xyz, strict=True):
             if not np.all(np.isfinite(p)):
                 continue
             ns = t0_ns + int(round(float(t) * 1e9))
@@ -276,3 +278,55 @@ def _trajectory_messages(trajs: Sequence[Trajectory], t0_ns: int) -> Iterator[tu
                                 "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
                        "size": {"x": d, "y": d, "z": d}, "color": {"r": r, "g": g, "b": b, "a": a}}]}
             yield ns, f"/points/{tr.id}/scene", json.dumps({"deletions": [], "entities": [ent]}).encode()
+
+
+_DIST_KEYS = ("k1", "k2", "p1", "p2", "k3")
+
+
+def read_mcap_cameras(orientation_path: str | Path) -> list[CameraEntry]:
+    """The cameras of ``out/orientation.json`` that carry their interior orientation, for the MCAP.
+
+    Poses come from :func:`trialproc.io.orientation_json.read_orientation`;
+    the intrinsics from each camera's ``intrinsics`` block (``fx, fy, cx, cy,
+    width, height`` and Brown distortion ``k1, k2, p1, p2, k3``, 0 when
+    absent). Cameras without intrinsics are left out; a missing file gives no
+    camera (an IMU-only trial).
+
+    Raises
+    ------
+    FormatError
+        The file is not a valid orientation document, or an ``intrinsics``
+        block lacks a key (named).
+    """
+    from ..errors import FormatError
+    from .orientation_json import read_orientation
+
+    p = Path(orientation_path)
+    if not p.is_file():
+        return []
+    orientation = read_orientation(p)
+    doc = json.loads(p.read_text(encoding="utf-8"))
+    cams = []
+    for cid, pose in orientation.poses.items():
+        intr = doc["cameras"][cid].get("intrinsics")
+        if not intr:
+            continue
+        try:
+            K = np.array([[intr["fx"], 0, intr["cx"]], [0, intr["fy"], intr["cy"]], [0, 0, 1.0]])
+            size = int(intr["width"]), int(intr["height"])
+        except KeyError as err:
+            raise FormatError(p, None, f"cameras.{cid}.intrinsics: missing {err.args[0]!r}") from err
+        dist = np.array([intr.get(k, 0.0) for k in _DIST_KEYS])
+        cams.append(CameraEntry(cid, size[0], size[1], K, dist, pose.R_ship_from_camera, pose.position_m))
+    return cams
+
+
+def trajectories_from_streams(streams: Mapping[str, Stream]) -> list[Trajectory]:
+    """A trajectory for every ``points3d_<id>`` stream with ``x, y, z`` columns (in name order)."""
+    return [Trajectory(name.removeprefix("points3d_"), s.t, s.data[["x", "y", "z"]].to_numpy())
+            for name, s in streams.items() if name.startswith("points3d_") and {"x", "y", "z"} <= set(s.data.columns)]
+
+
+def t0_unix_from_date(date: dt.date) -> float:
+    """Unix time (s) of midnight UTC of the trial's date: where the MCAP's trial clock starts."""
+    return dt.datetime(date.year, date.month, date.day, tzinfo=dt.UTC).timestamp()

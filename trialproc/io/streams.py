@@ -19,7 +19,7 @@ from ..errors import FormatError, MissingInputError
 from ..types import Stream
 from .atomic import atomic_path
 
-__all__ = ["write_stream", "read_stream", "stream_to_table"]
+__all__ = ["write_stream", "read_stream", "read_streams", "stream_to_table"]
 
 _KEY = b"trialproc"
 
@@ -58,7 +58,8 @@ def read_stream(path: str | Path) -> Stream:
         raise FormatError(path, None, f"not a readable Parquet file: {err}") from err
     md = table.schema.metadata or {}
     if _KEY not in md:
-        raise FormatError(path, None, "Parquet file has no trialproc metadata", "write it with trialproc.io.write_stream")
+        raise FormatError(path, None, "Parquet file has no trialproc metadata",
+                          "write it with trialproc.io.write_stream")
     info = json.loads(md[_KEY])
     units: dict[str, str] = {}
     cols: dict[str, Any] = {}
@@ -70,6 +71,11 @@ def read_stream(path: str | Path) -> Stream:
     t = table.column("t").to_numpy().astype(np.float64)
     df = pd.DataFrame(cols, index=pd.Index(t, name="t"))
     return Stream(df, units, info["frame"], info["source"], info.get("meta", {}))
+
+
+def read_streams(folder: str | Path) -> dict[str, Stream]:
+    """Every ``*.parquet`` stream of a folder (``out/streams``) by file stem, in name order; empty if none."""
+    return {p.stem: read_stream(p) for p in sorted(Path(folder).glob("*.parquet"))}
 
 
 def _default(o: Any) -> Any:

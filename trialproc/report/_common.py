@@ -28,6 +28,7 @@ __all__ = [
     "camera_streams",
     "sample_step",
     "resample_onto",
+    "ordered",
 ]
 
 #: rad -> deg, for the page only (inside everything is SI)
@@ -99,6 +100,16 @@ def grade(value: float | None, ok_below: float, warn_below: float) -> str:
 def streams_with_prefix(streams: Mapping[str, Stream], prefix: str) -> dict[str, Stream]:
     """``{suffix: stream}`` for every stream named ``<prefix><suffix>`` (``led_`` -> ``{"cam1": ...}``)."""
     return {k[len(prefix):]: s for k, s in sorted(streams.items()) if k.startswith(prefix) and len(k) > len(prefix)}
+
+
+def ordered(items: Mapping[str, Any], first: Iterable[str]) -> list[tuple[str, Any]]:
+    """``items`` with the keys of ``first`` first, in that order (the manifest's), then the others as given.
+
+    A page lists the trial's IMUs and cameras in the order ``trial.toml`` names
+    them, whatever order a summary was stored in.
+    """
+    keys = [k for k in dict.fromkeys(first) if k in items]
+    return [(k, items[k]) for k in keys] + [(k, v) for k, v in items.items() if k not in keys]
 
 
 def camera_ids(r: ReportInputs) -> list[str]:

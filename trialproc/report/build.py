@@ -14,11 +14,12 @@ from typing import Any
 
 from ._common import DEG, ReportInputs, format_value, grade, worst_status
 from .cameras import MTX_DYNAMIC_ACCURACY_RAD, build_imu_video_section, build_orientation_section
-from .html import ReportData, Section, Table
+from .html import ReportData, Section, Table, render_html
 from .motion import build_alpha_section, build_mii_section, build_ship_section
 from .quality import FIELD_S, build_quality_section, build_sync_section
 
-__all__ = ["ReportInputs", "build_report", "build_summary_section", "assess_trial", "SECTION_BUILDERS"]
+__all__ = ["ReportInputs", "build_report", "render_report", "build_summary_section", "assess_trial",
+           "SECTION_BUILDERS"]
 
 
 def _damage_check(r: ReportInputs) -> list[str] | None:
@@ -149,3 +150,8 @@ def build_report(r: ReportInputs) -> ReportData:
     return ReportData(f"trialproc validation report: {r.trial_id}", "sea-trial motion, synchronisation, "
                       "orientation and the postural model against the measured crew member", sections,
                       f"trialproc {r.version}")
+
+
+def render_report(r: ReportInputs) -> str:
+    """The self-contained HTML page of :func:`build_report` (:func:`trialproc.report.html.render_html`)."""
+    return render_html(build_report(r))

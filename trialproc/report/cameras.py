@@ -14,13 +14,15 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.ndimage import median_filter
 
-from ._common import DEG, ReportInputs, camera_streams, format_value, grade, resample_onto, worst_status
+from ._common import DEG, ReportInputs, camera_streams, format_value, grade, ordered, resample_onto, worst_status
 from .figures import Line, Panel, panels_svg
 from .html import Figure, Section, Table
 
 __all__ = ["build_orientation_section", "build_imu_video_section", "running_median"]
 
 _DIST = ("k1", "k2", "p1", "p2", "k3")
+#: the figures of alpha - (gamma + phi), in page order (:meth:`trialproc.biomech.angles.AngleResidual.to_dict`)
+_RESIDUAL_ORDER = ("rms_rad", "mean_rad", "max_abs_rad", "n")
 #: MTx dynamic accuracy, rad RMS (thesis Table 5.4, from the Xsens MTx data sheet)
 MTX_DYNAMIC_ACCURACY_RAD = 2.0 / DEG
 
@@ -225,7 +227,7 @@ def build_imu_video_section(r: ReportInputs) -> Section | None:
     statuses = []
     if iv:
         rows = [[k.removesuffix("_rad"), format_value(v * DEG if k.endswith("_rad") else v),
-                 "deg" if k.endswith("_rad") else "-"] for k, v in iv.items()]
+                 "deg" if k.endswith("_rad") else "-"] for k, v in ordered(iv, _RESIDUAL_ORDER)]
         tables.append(Table(["alpha - (gamma + phi)", "value", "unit"], rows))
         statuses.append(grade(iv.get("rms_rad"), MTX_DYNAMIC_ACCURACY_RAD, 2 * MTX_DYNAMIC_ACCURACY_RAD))
     pend = ang.get("pendulum") or {}

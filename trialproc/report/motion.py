@@ -20,7 +20,10 @@ from ._common import DEG, ReportInputs, format_value, resample_onto, sample_step
 from .figures import Line, Panel, panels_svg
 from .html import Figure, Section, Table
 
-__all__ = ["build_ship_section", "build_alpha_section", "build_mii_section", "criteria_rows", "cross_correlation"]
+__all__ = ["build_ship_section", "build_alpha_section", "build_mii_section", "criteria_rows"]
+
+#: lags drawn in the cross-correlation figure, s (the stage's peak search may be narrower)
+_XCORR_SPAN_S = 5.0
 
 _SHIP_COLUMNS = (("roll", "deg", DEG), ("pitch", "deg", DEG), ("acc_x", "m/s^2", 1.0), ("acc_y", "m/s^2", 1.0),
                  ("acc_z", "m/s^2", 1.0))
@@ -87,35 +90,20 @@ def _to_page(value: Any, unit: str) -> tuple[str, str]:
 
 
 def criteria_rows(r: ReportInputs) -> list[list[str]]:
-    """Rows ``[standard, criterion, limit, measured, unit, verdict]`` for the RMS criteria.
+    """Rows ``[standard, criterion, limit, measured, unit, verdict]`` of the personnel criteria.
 
-    From ``summary["criteria"]`` (``nordforsk`` and ``stanag`` lists of ``{name,
-    limit, value, verdict}``, SI) when the stage wrote them; otherwise computed
-    here from the stream ``ship_at_subject`` with
-    :func:`trialproc.validation.criteria.check_record` (STANAG 4154, thesis
-    Table 1.4) and :func:`~trialproc.validation.criteria.check_nordforsk_task`
-    (heavy manual work, thesis Table 1.3).
+    From ``summary["mii"]["criteria"]``: the stage's
+    :class:`~trialproc.validation.criteria.CriterionCheck` records (``standard,
+    quantity, measure, value, limit, unit, passed``, SI), STANAG 4154 (thesis
+    Table 1.4) and NORDFORSK heavy manual work (Table 1.3). Empty when the
+    trial has none (no ``mii`` stage).
     """
-    crit = r.summary.get("criteria") or {}
     rows = []
-    for std, items in crit.items():
-        for c in items or []:
-            lim, unit = _to_page(c.get("limit"), str(c.get("unit", "")))
-            val, _ = _to_page(c.get("value"), str(c.get("unit", "")))
-            rows.append([std, str(c.get("name", "")), lim, val, unit, str(c.get("verdict", ""))])
-    s = r.streams.get("ship_at_subject")
-    if rows or s is None or not {"roll", "pitch", "acc_y", "acc_z"} <= set(s.data.columns):
-        return rows
-    from ..validation.criteria import check_nordforsk_task, check_record, motion_statistics
-
-    st = motion_statistics(s)
-    checks = check_record(s, standard="stanag4154") + check_nordforsk_task(
-        "heavy_manual", vertical_acc_rms=st["vertical_acc_rms"], lateral_acc_rms=st["lateral_acc_rms"],
-        roll_rms_rad=st["roll_rms_rad"])
-    for c in checks:
-        lim, unit = _to_page(c.limit, c.unit)
-        val, _ = _to_page(c.value, c.unit)
-        rows.append([c.standard, f"{c.quantity} ({c.measure})", lim, val, unit, "pass" if c.passed else "EXCEEDED"])
+    for c in (r.summary.get("mii") or {}).get("criteria") or []:
+        lim, unit = _to_page(c.get("limit"), str(c.get("unit", "")))
+        val, _ = _to_page(c.get("value"), str(c.get("unit", "")))
+        rows.append([str(c.get("standard", "")), f"{c.get('quantity', '')} ({c.get('measure', '')})", lim, val, unit,
+                     "pass" if c.get("passed") else "EXCEEDED"])
     return rows
 
 
@@ -124,7 +112,7 @@ def build_ship_section(r: ReportInputs) -> Section | None:
 
     Uses the streams ``ship_at_subject`` (filtered), ``ship_at_subject_unfiltered``
     and ``summary["deck_motion"]`` (``band_hz``, ``filter``, RMS at subject and sensor),
-    ``summary["criteria"]``. The verdict warns when a criterion is exceeded.
+    ``summary["mii"]["criteria"]``. The verdict warns when a criterion is exceeded.
     """
     s = r.streams.get("ship_at_subject")
     dm = r.summary.get("deck_motion") or {}
@@ -141,8 +129,8 @@ def build_ship_section(r: ReportInputs) -> Section | None:
     names = [k for k in ("roll", "pitch", "acc_x", "acc_y", "acc_z") if any(k in v for v in at.values())]
     rows = [[k, *(_to_page(v[k], "rad" if k in ("roll", "pitch") else "m/s^2")[0] if k in v else "n/a"
                   for v in at.values()), "deg" if k in ("roll", "pitch") else "m/s^2"] for k in names]
-    tables = [Table(["motion", "RMS at subject", "RMS at sensor", "unit"], rows,
-                    f"after the band-pass {band} Hz ({dm.get('filter', '')} filter)")] if rows else []
+    caption = f"after the {_band_text(band, dm.get('filter', ''), dm.get('filter_order'))}" if band else "unfiltered"
+    tables = [Table(["motion", "RMS at subject", "RMS at sensor", "unit"], rows, caption)] if rows else []
     crit = criteria_rows(r)
     if crit:
         tables.append(Table(["standard", "criterion", "limit", "measured", "unit", "verdict"], crit,
@@ -152,31 +140,37 @@ def build_ship_section(r: ReportInputs) -> Section | None:
     return Section("Ship motion", [], tables, figs, status="warn" if bad else ("ok" if crit else "info"))
 
 
-def cross_correlation(y_meas: NDArray[np.float64], y_model: NDArray[np.float64], *, dt: float,
-                      max_lag_s: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Normalised cross-correlation of model against measured for lags within ``+-max_lag_s``.
-
-    Returns ``(lag_s, rho)``; positive lag: the model lags (the sign of
-    :func:`trialproc.validation.compare.compare_signals`' ``lag_s``). NaN samples count as zero.
-    """
-    a = np.where(np.isfinite(y_meas), y_meas - np.nanmean(y_meas), 0.0)
-    b = np.where(np.isfinite(y_model), y_model - np.nanmean(y_model), 0.0)
-    den = float(np.sqrt(np.sum(a**2) * np.sum(b**2)))
-    cc = signal.correlate(b, a, mode="full", method="fft") / (den if den > 0 else 1.0)
-    lags = signal.correlation_lags(len(b), len(a), mode="full") * dt
-    keep = np.abs(lags) <= max_lag_s
-    return np.asarray(lags[keep], dtype=np.float64), np.asarray(cc[keep], dtype=np.float64)
+def _is_lowpass(band: Sequence[float]) -> bool:
+    return float(band[0]) == 0.0
 
 
-def _alpha_figures(r: ReportInputs, t: NDArray[np.float64], y: NDArray[np.float64], yh: NDArray[np.float64],
-                   dt: float, lag_s: float) -> list[Figure]:
-    from ..validation.compare import transfer_estimate
+def _band_range(band: Sequence[float]) -> str:
+    """``[0.05, 2.0] Hz`` for a band-pass, ``2.0 Hz`` for a low-pass (a band from 0)."""
+    return f"{band[1]} Hz" if _is_lowpass(band) else f"{list(band)} Hz"
 
+
+def _filter_name(method: Any, order: Any) -> str:
+    return f"{method}, order {order}" if method == "butterworth" and order is not None else str(method)
+
+
+def _band_text(band: Sequence[float] | None, method: Any, order: Any) -> str:
+    """``band-pass [0.05, 2.0] Hz (ideal filter)``, ``low-pass 2.0 Hz (butterworth filter, order 4)``."""
+    if band is None:
+        return "no band-pass"
+    kind = "low-pass" if _is_lowpass(band) else "band-pass"
+    name = f"{method} filter" + (f", order {order}" if method == "butterworth" and order is not None else "")
+    return f"{kind} {_band_range(band)} ({name})"
+
+
+def _alpha_figures(r: ReportInputs, comp: Stream, lag_s: float) -> list[Figure]:
+    from ..validation.compare import cross_correlation, transfer_estimate
+
+    t, y, yh = comp.t, comp.column("alpha_measured"), comp.column("alpha_simulated")
+    dt = sample_step(t)
     ship = r.streams.get("ship_at_subject")
     top = [Line(t, y * DEG, "alpha measured (MTx)"), Line(t, yh * DEG, "alpha simulated", "--")]
-    ident = r.streams.get("simulation_identified")
-    if ident is not None and "alpha" in ident.data:
-        top.append(Line(t, resample_onto(t, ident, "alpha") * DEG, "alpha, identified model", ":"))
+    if "alpha_identified" in comp.data:
+        top.append(Line(t, comp.column("alpha_identified") * DEG, "alpha, identified model", ":"))
     panels = []
     if ship is not None and "roll" in ship.data:
         top.append(Line(t, resample_onto(t, ship, "roll") * DEG, "ship roll"))
@@ -188,7 +182,7 @@ def _alpha_figures(r: ReportInputs, t: NDArray[np.float64], y: NDArray[np.float6
                    "Measured and simulated lean from the vertical with the ship roll and the deck lateral acceleration "
                    "(cf. thesis Figures 5.35, 5.36): the simulated curve should follow the measured one in phase and "
                    "amplitude, in phase opposition with the roll where the subject over-corrects.", "fig-alpha")]
-    lags, rho = cross_correlation(y, yh, dt=dt, max_lag_s=5.0)
+    lags, rho = cross_correlation(y, yh, dt=dt, max_lag_s=_XCORR_SPAN_S)
     figs.append(Figure(panels_svg([Panel([Line(lags, rho, "normalised cross-correlation")], "lag of the model [s]",
                                          "correlation [-]", vlines=((lag_s, f"{lag_s:.2f} s"),))],
                                   panel_height_in=2.2),
@@ -230,58 +224,40 @@ def _agreement_rows(a: Mapping[str, Any]) -> list[list[str]]:
             ["lag (model behind)", format_value(a["lag_s"], 3), "s"], ["samples", str(a["n"]), "-"]]
 
 
-def _measured_alpha(r: ReportInputs, meas: Stream) -> tuple[Stream, str]:
-    """The measured alpha as the posture stage compares it: band-passed like the deck motion the model sees."""
-    from ..errors import TrialprocError
-    from ..filters import bandpass
-
-    dm = r.summary.get("deck_motion") or {}
-    band = dm.get("band_hz")
+def _comparison_note(settings: Mapping[str, Any]) -> str:
+    band = settings.get("band_hz")
     if not band:
-        return meas, "The measured alpha is shown as recorded (no band-pass in the summary)."
-    try:
-        out = bandpass(meas.select(["alpha"]), low_hz=float(band[0]), high_hz=float(band[1]),
-                       method=str(dm.get("filter", "ideal")))
-    except TrialprocError as err:
-        return meas, f"The measured alpha is shown as recorded: the band-pass failed ({err})."
-    return out, (f"The measured alpha is band-passed {list(band)} Hz ({dm.get('filter', 'ideal')}) like the deck "
-                 "motion the model is driven by.")
+        return "The measured alpha is compared as recorded (no band-pass)."
+    verb = "low-passed" if _is_lowpass(band) else "band-passed"
+    name = _filter_name(settings.get("filter", "ideal"), settings.get("filter_order"))
+    return f"The measured alpha is {verb} {_band_range(band)} ({name}) like the deck motion the model is driven by."
 
 
 def build_alpha_section(r: ReportInputs) -> Section | None:
     """Measured against simulated lean alpha (thesis 5.5.3): overlay, agreement, spectra, identified parameters.
 
-    Uses the streams ``alpha_measured`` (``alpha``), ``simulation`` (``alpha``), optionally
-    ``simulation_identified`` (the model with the identified parameters), and ``ship_at_subject``;
-    the statistics come from :func:`trialproc.validation.compare.compare_signals` on the measured time base
-    (simulation interpolated linearly); without the streams it falls back on
-    ``summary["posture"]["agreement"]``. ``summary["posture"]["identification"]`` gives the parameters.
-    The measured alpha is band-passed with the trial's band first, as the posture stage does
-    (``summary["deck_motion"]["band_hz"]``, ``filter``), so both compare the same thing.
+    Shows what the ``posture`` stage computed: ``summary["posture"]["agreement"]`` (its
+    :func:`trialproc.validation.compare.compare_signals`), ``["comparison"]`` (the band-pass of the measured
+    alpha and the lag window) and ``["identification"]``, drawn from the stage's stream ``alpha_compared``
+    (``alpha_measured`` band-passed and ``alpha_simulated``, optionally ``alpha_identified``, on the instants
+    the statistics used) with ``ship_at_subject``. Nothing is recomputed: the cross-correlation and the
+    spectra are drawings of that stream, the lag marked on them is the stage's.
     """
-    from ..validation.compare import compare_signals
-
-    sim, meas = r.streams.get("simulation"), r.streams.get("alpha_measured")
     posture = r.summary.get("posture") or {}
-    figs: list[Figure] = []
-    paras: list[str] = []
-    agreement = posture.get("agreement")
-    if sim is not None and meas is not None and "alpha" in sim.data and "alpha" in meas.data and len(meas) > 3:
-        meas, note = _measured_alpha(r, meas)
-        paras.append(note)
-        t, y = meas.t, meas.column("alpha")
-        yh = resample_onto(t, sim, "alpha")
-        dt = sample_step(t)
-        if int(np.sum(np.isfinite(y) & np.isfinite(yh))) >= 3:
-            agreement = compare_signals(y, yh, dt=dt, max_lag_s=5.0).to_dict()
-            figs = _alpha_figures(r, t, y, yh, dt, agreement["lag_s"])
-        else:
-            paras.append("The measured and simulated alpha do not overlap in time: nothing to compare.")
+    comp = r.streams.get("alpha_compared")
+    agreement = posture.get("agreement") or (dict(comp.meta).get("agreement") if comp is not None else None)
     if not agreement:
         return None
+    settings = posture.get("comparison") or (dict(comp.meta) if comp is not None else {})
+    paras = [_comparison_note(settings)]
+    figs: list[Figure] = []
+    if comp is not None and {"alpha_measured", "alpha_simulated"} <= set(comp.data.columns):
+        ok = np.isfinite(comp.column("alpha_measured")) & np.isfinite(comp.column("alpha_simulated"))
+        if int(ok.sum()) >= 3:
+            figs = _alpha_figures(r, comp, float(agreement["lag_s"]))
     tables = [Table(["statistic", "value", "unit"], _agreement_rows(agreement),
                     "Normalised fit = 100 (1 - |y - y_sim| / |y - mean y|), as MATLAB's compare; the lag is the "
-                    "peak of the cross-correlation.")]
+                    f"peak of the cross-correlation within +-{format_value(settings.get('max_lag_s'))} s.")]
     if posture.get("identification"):
         tables.append(_ident_table(posture["identification"]))
     return Section("Measured against simulated sway", paras, tables, figs)

@@ -11,39 +11,15 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
-from ._common import ReportInputs, camera_streams, format_value, grade, worst_status
+from ._common import ReportInputs, camera_ids, camera_streams, format_value, grade, ordered, worst_status
 from .figures import Line, Panel, panels_svg
 from .html import Figure, Section, Table
 
-__all__ = ["build_quality_section", "build_sync_section", "find_gaps", "describe_damage", "with_residuals"]
+__all__ = ["build_quality_section", "build_sync_section", "describe_damage"]
 
 #: one video field at 50 fields/s, s: the natural yardstick of the sync
 FIELD_S = 0.020
-
-
-def find_gaps(t: NDArray[np.float64], *, factor: float = 1.5) -> tuple[int, float]:
-    """Gaps in a record: steps longer than ``factor`` times the median step.
-
-    Parameters
-    ----------
-    t : ndarray, shape (n_samples,)
-        Sample times, s, increasing.
-    factor : float
-        A step counts as a gap above ``factor`` x the median step.
-
-    Returns
-    -------
-    n_gaps : int
-        How many steps are gaps.
-    longest_s : float
-        The longest step, s (0 for fewer than two samples).
-    """
-    if len(t) < 3:
-        return 0, 0.0
-    d = np.diff(t)
-    return int(np.sum(d > factor * np.median(d))), float(d.max())
 
 
 def describe_damage(damage: Mapping[str, Any] | None) -> str:
@@ -63,12 +39,16 @@ def _has_damage(damage: Mapping[str, Any] | None) -> bool:
     return describe_damage(damage) != "none"
 
 
+def _imu_ids(r: ReportInputs) -> list[str]:
+    """The ``[[imu]]`` ids in manifest order."""
+    return [str(i.get("id")) for i in r.manifest.get("imu", []) if i.get("id")]
+
+
 def _imu_table(r: ReportInputs, imus: Mapping[str, Any]) -> tuple[Table, list[str]]:
     rows, statuses = [], []
-    for iid, info in imus.items():
+    for iid, info in ordered(imus, _imu_ids(r)):
         dmg = info.get("damage", {})
-        s = r.streams.get(f"imu_{iid}")
-        n_gaps, longest = find_gaps(s.t) if s is not None else (None, None)
+        n_gaps, longest = info.get("gaps"), info.get("longest_step_s")
         bad = _has_damage(dmg) or bool(n_gaps)
         statuses.append("warn" if bad else "ok")
         span = f"{format_value(info.get('t_first_s'))} .. {format_value(info.get('t_last_s'))}"
@@ -81,9 +61,9 @@ def _imu_table(r: ReportInputs, imus: Mapping[str, Any]) -> tuple[Table, list[st
                              "interpolated. A gap is a step over 1.5 x the median step."), statuses
 
 
-def _video_table(cams: Mapping[str, Any]) -> tuple[Table, list[str]]:
+def _video_table(r: ReportInputs, cams: Mapping[str, Any]) -> tuple[Table, list[str]]:
     rows, statuses = [], []
-    for cid, v in cams.items():
+    for cid, v in ordered(cams, camera_ids(r)):
         fields = v.get("fields") or 0
         seen = v.get("led_fields")
         share = 100.0 * seen / fields if fields and seen is not None else float("nan")
@@ -100,7 +80,7 @@ def _video_table(cams: Mapping[str, Any]) -> tuple[Table, list[str]]:
 
 def _step_figure(r: ReportInputs, imus: Mapping[str, Any]) -> Figure | None:
     panels = []
-    for iid in imus:
+    for iid, _ in ordered(imus, _imu_ids(r)):
         s = r.streams.get(f"imu_{iid}")
         if s is None or len(s) < 3:
             continue
@@ -153,39 +133,12 @@ def build_quality_section(r: ReportInputs) -> Section | None:
         if (f := _step_figure(r, imus)) is not None:
             figs.append(f)
     if cams:
-        t, st = _video_table(cams)
+        t, st = _video_table(r, cams)
         tables.append(t)
         statuses += st
     if (f := _led_figure(r, cams)) is not None:
         figs.append(f)
     return Section("Data quality", [], tables, figs, status=worst_status(statuses))
-
-
-def with_residuals(events: list[Mapping[str, Any]], clocks: Mapping[str, Any]) -> list[dict[str, Any]]:
-    """Events with ``residual_s``: where the stage gave none, the event's device time mapped by the final clock
-    of its device minus its trial time, ``offset_s + rate * t_device - t_trial`` (DESIGN ``sync.json``).
-
-    Parameters
-    ----------
-    events : list of dict
-        ``{device, kind, t_device, t_trial[, residual_s]}`` (``summary["sync"]["events"]``).
-    clocks : Mapping
-        ``sync.json["clocks"]``: ``{device: {offset_s, rate, ...}}``.
-
-    Returns
-    -------
-    list of dict
-        Copies of the events; ``residual_s`` stays absent where neither the event nor its clock gives it.
-    """
-    out = []
-    for e in events:
-        e2 = dict(e)
-        c = clocks.get(str(e.get("device", "")))
-        if e2.get("residual_s") is None and c and e.get("t_device") is not None and e.get("t_trial") is not None:
-            e2["residual_s"] = float(c["offset_s"]) + float(c.get("rate", 1.0)) * float(e["t_device"]) - float(
-                e["t_trial"])
-        out.append(e2)
-    return out
 
 
 def _event_table(events: Sequence[Mapping[str, Any]]) -> Table:
@@ -216,12 +169,12 @@ def build_sync_section(r: ReportInputs) -> Section | None:
     """Synchronisation: clock offsets and rates with their uncertainty, events and their residuals.
 
     Uses ``out/sync.json`` (``trial_time = offset_s + rate * device_time``) and
-    ``summary["sync"]`` (events, ``max_offset_sigma_s``). The verdict is ``ok`` up to
+    ``summary["sync"]`` (events with the stage's ``residual_s``, ``max_offset_sigma_s``). The verdict is ``ok`` up to
     5 ms offset uncertainty, ``warn`` up to one field (20 ms), ``fail`` beyond.
     """
     ssum = r.summary.get("sync") or {}
     clocks = (r.sync or {}).get("clocks") or {}
-    events = with_residuals(list(ssum.get("events") or []), clocks)
+    events = list(ssum.get("events") or [])
     if not clocks and not ssum:
         return None
     nan = float("nan")

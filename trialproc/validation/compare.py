@@ -17,7 +17,7 @@ from .._check import check_positive
 from ..errors import ParameterError
 from ..types import Stream
 
-__all__ = ["Agreement", "Spectra", "compare_signals", "transfer_estimate", "align"]
+__all__ = ["Agreement", "Spectra", "compare_signals", "cross_correlation", "transfer_estimate", "align"]
 
 
 @dataclass(frozen=True)
@@ -80,12 +80,51 @@ def compare_signals(y_meas: Any, y_model: Any, *, dt: float, max_lag_s: float = 
     return Agreement(rmse, float(d.mean()), fit, r2, corr, _lag(a, b, dt, max_lag_s), int(ok.sum()))
 
 
-def _lag(a: NDArray[np.float64], b: NDArray[np.float64], dt: float, max_lag_s: float) -> float:
-    """Lag of b behind a by the cross-correlation peak, refined by a parabola through the peak."""
+def _centred_correlation(
+    a: NDArray[np.float64], b: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int64]]:
+    """Centred signals (NaN as zero), their cross-correlation ``sum b[n + k] a[n]`` and the lags k (samples)."""
     x = np.where(np.isfinite(a), a - np.nanmean(a), 0.0)
     y = np.where(np.isfinite(b), b - np.nanmean(b), 0.0)
     cc = signal.correlate(y, x, mode="full", method="fft")
     lags = signal.correlation_lags(len(y), len(x), mode="full")
+    return np.stack([x, y]), np.asarray(cc, dtype=np.float64), np.asarray(lags, dtype=np.int64)
+
+
+def cross_correlation(y_meas: Any, y_model: Any, *, dt: float,
+                      max_lag_s: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Normalised cross-correlation of model against measured for lags within ``+-max_lag_s``.
+
+    Parameters
+    ----------
+    y_meas, y_model : array_like, shape (n,)
+        Equally sampled signals (NaN samples count as zero after the mean is removed).
+    dt : float
+        Sampling step, s.
+    max_lag_s : float
+        Largest lag kept, s.
+
+    Returns
+    -------
+    lag_s : ndarray
+        Lags, s; positive: the model lags (the sign of :func:`compare_signals`' ``lag_s``,
+        whose peak it is).
+    rho : ndarray
+        The correlation, 1 for identical shapes at that lag.
+    """
+    dt = check_positive("dt", dt)
+    check_positive("max_lag_s", max_lag_s, strict=False)
+    a, b = _pair(y_meas, y_model)
+    xy, cc, lags = _centred_correlation(a, b)
+    den = float(np.sqrt(np.sum(xy[0] ** 2) * np.sum(xy[1] ** 2)))
+    lag_s = lags * dt
+    keep = np.abs(lag_s) <= max_lag_s
+    return np.asarray(lag_s[keep], dtype=np.float64), cc[keep] / (den if den > 0 else 1.0)
+
+
+def _lag(a: NDArray[np.float64], b: NDArray[np.float64], dt: float, max_lag_s: float) -> float:
+    """Lag of b behind a by the cross-correlation peak, refined by a parabola through the peak."""
+    _, cc, lags = _centred_correlation(a, b)
     keep = np.abs(lags) <= int(round(max_lag_s / dt))
     cc, lags = cc[keep], lags[keep]
     k = int(np.argmax(cc))

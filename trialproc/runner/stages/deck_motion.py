@@ -1,0 +1,39 @@
+"""Stage ``deck_motion``: the ship's motion at its IMU and at the subject's ankle, band-passed (thesis 5.5.3)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from ..stage import Stage, StageContext, StageOutput
+
+__all__ = ["deck_motion_stage", "STAGES"]
+
+#: units of the RMS figures in the summary
+_RMS_UNITS = {"roll": "rad", "pitch": "rad", "acc": "m/s^2"}
+
+
+def deck_motion_stage(ctx: StageContext) -> StageOutput:
+    """``streams/ship_at_sensor``, ``ship_at_subject`` (band-passed as ``[processing]`` says) and
+    ``ship_at_subject_unfiltered``."""
+    from ...imu.deck import deck_motion_record
+    from ...io.streams import read_stream, write_stream
+
+    m = ctx.manifest
+    ref = m.imu(m.sync.reference)
+    pr = m.processing
+    rec = deck_motion_record(
+        read_stream(ctx.file("ingest_imu", f"imu_{ref.id}")), position_sensor_m=ref.position_m,
+        R_ship_from_sensor=ref.R_ship_from_sensor, global_frame=ref.global_frame,
+        points={"subject": m.subject.ankle_position_m}, band_hz=pr.band_hz, filter=pr.filter,
+        filter_order=pr.filter_order)
+    out = StageOutput()
+    summary: dict[str, Any] = {"band_hz": list(pr.band_hz), "filter": pr.filter, "filter_order": pr.filter_order}
+    for name, s in rec.streams.items():
+        key = f"ship_at_{name}"
+        out.files[key] = write_stream(s.replace(source=key), m.out_dir / "streams" / f"{key}.parquet")
+    summary |= {f"ship_at_{name}": rms for name, rms in rec.rms().items()}
+    out.summary = summary | {"rms_units": _RMS_UNITS}
+    return out
+
+
+STAGES = (Stage("deck_motion", deck_motion_stage, needs=("ingest_imu",)),)
