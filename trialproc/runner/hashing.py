@@ -11,7 +11,8 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
-__all__ = ["sha256_file", "hash_json", "hash_modules", "module_closure", "module_imports", "PACKAGE"]
+__all__ = ["sha256_file", "hash_json", "hash_modules", "module_closure", "module_imports", "direct_imports",
+           "package_modules", "PACKAGE"]
 
 PACKAGE = "trialproc"
 
@@ -58,13 +59,34 @@ def _is_package(name: str) -> bool:
     return src is not None and src.name == "__init__.py"
 
 
-@cache
-def module_imports(name: str) -> tuple[str, ...]:
-    """The ``trialproc`` modules that module ``name`` imports anywhere in its source (function bodies too).
+def _import_targets(node: ast.AST, base: str) -> list[list[str]]:
+    """The modules one import statement names: per imported name, the candidates (most specific first)."""
+    if isinstance(node, ast.Import):
+        return [[a.name] for a in node.names]
+    if not isinstance(node, ast.ImportFrom):
+        return []
+    if node.level:
+        parts = base.split(".")
+        parent = ".".join(parts[: len(parts) - node.level + 1])
+        mod = f"{parent}.{node.module}" if node.module else parent
+    else:
+        mod = node.module or ""
+    # ``from pkg import x``: the module pkg.x if there is one, else a name defined in pkg
+    return [[f"{mod}.{a.name}", mod] for a in node.names]
 
-    ``from pkg import x`` counts ``pkg.x`` when that is a module; every
-    package on the way (``trialproc``, ``trialproc.io``) counts, since Python
-    runs its ``__init__`` first.
+
+def _ours(name: str) -> bool:
+    return (name == PACKAGE or name.startswith(PACKAGE + ".")) and _source(name) is not None
+
+
+@cache
+def direct_imports(name: str) -> tuple[str, ...]:
+    """The ``trialproc`` modules that module ``name`` names in its import statements (function bodies too).
+
+    ``import a.b`` names ``a.b``; ``from a import b`` names ``a.b`` when that is
+    a module, else ``a``. The packages Python runs on the way (``a``) are not
+    counted: this is the import graph as written (for the architecture checks);
+    :func:`module_imports` adds them.
     """
     src = _source(name)
     if src is None:
@@ -73,23 +95,42 @@ def module_imports(name: str) -> tuple[str, ...]:
     base = name if _is_package(name) else name.rpartition(".")[0]
     found: set[str] = set()
     for node in ast.walk(tree):
-        targets: list[str] = []
-        if isinstance(node, ast.Import):
-            targets = [a.name for a in node.names]
-        elif isinstance(node, ast.ImportFrom):
-            if node.level:
-                parts = base.split(".")
-                parent = ".".join(parts[: len(parts) - node.level + 1])
-                mod = f"{parent}.{node.module}" if node.module else parent
-            else:
-                mod = node.module or ""
-            targets = [mod] + [f"{mod}.{a.name}" for a in node.names]
-        for t in targets:
-            if (t == PACKAGE or t.startswith(PACKAGE + ".")) and _source(t) is not None:
-                parts = t.split(".")
-                found.update(".".join(parts[:k]) for k in range(1, len(parts) + 1))
+        for candidates in _import_targets(node, base):
+            hit = next((c for c in candidates if _ours(c)), None)
+            if hit is not None:
+                found.add(hit)
+    found.discard(name)
+    return tuple(sorted(found))
+
+
+@cache
+def module_imports(name: str) -> tuple[str, ...]:
+    """The ``trialproc`` modules that importing module ``name`` may run (its imports anywhere in its source).
+
+    :func:`direct_imports` plus every package on the way (``trialproc``,
+    ``trialproc.io``), since Python runs its ``__init__`` first.
+    """
+    found: set[str] = set()
+    for t in direct_imports(name):
+        parts = t.split(".")
+        found.update(".".join(parts[:k]) for k in range(1, len(parts) + 1))
     found.discard(name)
     return tuple(sorted(m for m in found if _source(m) is not None))
+
+
+def package_modules(package: str = PACKAGE) -> tuple[str, ...]:
+    """Every module of ``package`` and its sub-packages, from the files beside its ``__init__`` (none imported)."""
+    init = _source(package)
+    if init is None or init.name != "__init__.py":
+        return ()
+    root = init.parent
+    names = []
+    for p in sorted(root.rglob("*.py")):
+        rel = p.relative_to(root).with_suffix("").parts
+        if "__pycache__" in rel or not all(part.isidentifier() for part in rel):
+            continue
+        names.append(".".join((package, *rel[:-1])) if rel[-1] == "__init__" else ".".join((package, *rel)))
+    return tuple(names)
 
 
 def module_closure(name: str) -> tuple[str, ...]:
