@@ -79,7 +79,8 @@ def test_the_wheel_processes_the_sample_trial_from_another_folder(tmp_path: Path
     site = env_dir.resolve()
     assert package.resolve().is_relative_to(site) and not package.resolve().is_relative_to(ROOT)
     assert pipelines == package.parent / "pipelines" and calibration == package.parent / "calibration"
-    assert sorted(p.name for p in pipelines.glob("*.toml")) == sorted(p.name for p in (ROOT / "pipelines").glob("*.toml"))
+    shipped = sorted(p.name for p in (ROOT / "pipelines").glob("*.toml"))
+    assert shipped and sorted(p.name for p in pipelines.glob("*.toml")) == shipped
     assert (calibration / "opencv-left-sample" / "2026-12-14.toml").is_file()
     assert user == tmp_path / "user-calibration"
 

@@ -29,8 +29,6 @@ from trialproc.cli import main
 from trialproc.errors import InputError, MissingInputError, ParameterError
 from trialproc.manifest import load_manifest
 from trialproc.runner import campaign as cp
-from trialproc.runner.core import run_pipeline
-from trialproc.runner.pipeline import load_pipeline
 from trialproc.runner.campaign import (
     ProcessMap,
     TrialOutcome,
@@ -42,6 +40,8 @@ from trialproc.runner.campaign import (
     process_trial,
     run_campaign,
 )
+from trialproc.runner.core import run_pipeline
+from trialproc.runner.pipeline import load_pipeline
 
 SEEDS = (11, 12)
 

@@ -101,7 +101,8 @@ def _run_and_kill(trial: Path, where: str) -> None:
     while not ready.exists() and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.02)
     try:
-        assert ready.exists(), f"the run did not reach {where}: {proc.poll()} {proc.stderr.read() if proc.stderr else ''}"
+        err = proc.stderr.read() if proc.stderr and proc.poll() is not None else ""
+        assert ready.exists(), f"the run did not reach {where}: {err}"
     finally:
         proc.send_signal(signal.SIGKILL)
         proc.wait(timeout=30)

@@ -24,7 +24,7 @@ from trialproc.manifest import load_manifest, parse_manifest
 from trialproc.resources import pipeline_dir
 from trialproc.runner.core import run_pipeline
 from trialproc.runner.pipeline import load_pipeline
-from trialproc.runner.stage import NoParams, parse_params, params_to_dict
+from trialproc.runner.stage import NoParams, params_to_dict, parse_params
 from trialproc.runner.table import STAGES
 
 ROOT = Path(__file__).resolve().parents[2]

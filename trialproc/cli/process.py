@@ -20,23 +20,25 @@ def register(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..manifest import load_manifest
     from ..progress import ProgressBar
-    from ..runner.core import run_pipeline
+    from ..runner.core import check_generation, run_pipeline
     from ..runner.pipeline import load_pipeline
+    from ..runner.stage import MapFn, serial_map
 
     manifest = load_manifest(args.trial_dir)
     pipeline = load_pipeline(args.pipeline or manifest.trial.pipeline)
     bar = ProgressBar(enabled=not args.quiet and sys.stderr.isatty())
     say = None if args.quiet else (lambda s: print(s, file=sys.stderr))
-    kw = {}
+    map_fn: MapFn = serial_map
     if args.jobs and args.jobs > 1:  # independent pieces of a stage (one camera each) in worker processes
         from ..runner.campaign import ProcessMap
 
-        kw["map_fn"] = ProcessMap(args.jobs)
+        map_fn = ProcessMap(args.jobs)
     report = run_pipeline(manifest, pipeline, force=args.force, from_stage=args.from_stage, only=args.only,
-                          progress=bar, announce=say, **kw)
+                          progress=bar, announce=say, map_fn=map_fn)
     if not args.quiet:
         print(f"trial {report.trial_id}: {len(report.ran)} stage(s) ran, {len(report.cached)} cached")
         for line in report.lines():
             print("  " + line)
-        print(f"outputs in {manifest.out_dir}")
+        gen = check_generation(manifest.out_dir)
+        print(f"outputs in {manifest.out_dir} (generation {gen.generation})" if gen.ok else gen.message)
     return 0

@@ -45,7 +45,7 @@ from .generation import (
 )
 from .hashing import hash_json, hash_modules, module_closure, sha256_file
 from .pipeline import Pipeline
-from .stage import MapFn, Stage, StageContext, StageOutput, StageRecord, parse_params, params_to_dict, serial_map
+from .stage import MapFn, Stage, StageContext, StageOutput, StageRecord, params_to_dict, parse_params, serial_map
 
 __all__ = ["Stage", "StageContext", "StageOutput", "StageRecord", "RunReport", "run_pipeline",
            "serial_map", "RecordingManifest", "manifest_values", "check_generation", "GenerationCheck", "json_safe"]
@@ -179,7 +179,7 @@ def _cached(path: Path, key: str, manifest: Manifest) -> StageRecord | None:
 
 @dataclass
 class _Generation:
-    """The generation of ``out/`` this run writes; begun at the first write, so a run with nothing to do marks nothing."""
+    """The generation of ``out/`` this run writes: begun at its first write (a run with nothing to do marks nothing)."""
 
     out_dir: Path
     pipeline: str
@@ -229,7 +229,9 @@ def run_pipeline(
     The outputs of the run become valid together: see :mod:`trialproc.runner.generation`.
     """
     if table is None:
-        from .table import STAGES as table
+        from .table import STAGES
+
+        table = STAGES
     typed = _typed_params(pipeline, table, from_stage, only)
     forced_from = pipeline.stages.index(from_stage) if from_stage else None
     out = manifest.out_dir

@@ -221,4 +221,4 @@ def parse_params(cls: type, values: Mapping[str, Any] | None, *, where: Path | N
 
 def params_to_dict(p: Any) -> dict[str, Any]:
     """A parameter dataclass as plain data (for cache keys and provenance)."""
-    return dataclasses.asdict(p) if dataclasses.is_dataclass(p) else dict(p)
+    return dataclasses.asdict(p) if dataclasses.is_dataclass(p) and not isinstance(p, type) else dict(p)
