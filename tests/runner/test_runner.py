@@ -166,6 +166,22 @@ def test_force_from_and_only(trial: Path) -> None:
         _run(trial, only="nope")
 
 
+def test_only_with_out_of_date_earlier_outputs_leaves_out_unfinished(trial: Path) -> None:
+    _run(trial)
+    (trial / "ship.txt").write_text("new")
+    # t_b alone, on the old a.txt: the set is not one run's, and says so
+    assert _run(trial, only="t_b").ran == ["t_b"]
+    chk = check_generation(trial / "out")
+    assert not chk.ok and chk.generation == 2
+    assert chk.message == (f"{trial / 'out'} was written by a run of some stages only (--only): stage t_a is out of "
+                           f"date (inputs, parameters or code changed since); rerun 'trialproc process {trial}'")
+    assert _run(trial).ran == ["t_a", "t_b"]
+    assert check_generation(trial / "out").ok and check_generation(trial / "out").generation == 2
+    # --only on a current out/ completes a generation of its own
+    assert _run(trial, only="t_b").ran == ["t_b"]
+    assert check_generation(trial / "out").ok and check_generation(trial / "out").generation == 3
+
+
 def test_only_needs_earlier_outputs(trial: Path) -> None:
     with pytest.raises(ProcessingError, match=r"stage t_a has no earlier output; run without --only first"):
         _run(trial, only="t_b")

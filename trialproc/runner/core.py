@@ -40,6 +40,7 @@ from .generation import (
     begin_generation,
     check_generation,
     complete_record,
+    mark_stale,
     read_generation,
     write_generation,
 )
@@ -238,6 +239,7 @@ def run_pipeline(
     (out / "cache").mkdir(parents=True, exist_ok=True)
     gen = _Generation(out, pipeline.name, pipeline.stages)
     records: dict[str, StageRecord] = {}
+    stale: list[str] = []  # with --only: earlier outputs reused although their key changed
     for i, name in enumerate(pipeline.stages):
         stage = table[name]
         key = _stage_key(stage, manifest, typed[name], records)
@@ -252,13 +254,14 @@ def run_pipeline(
             hit = _cached_any(cache_file, name)
             if hit is None:
                 raise ProcessingError(f"stage {name} has no earlier output; run without --only first")
+            stale += [name] if hit.key != key else []
         if hit is None:
             view = cast(Manifest, RecordingManifest(manifest))
             hit = _run_stage(stage, key, manifest, gen, StageContext(view, typed[name], dict(records), progress,
                                                                      map_fn), announce)
         records[name] = hit
     report = RunReport(manifest.trial.id, list(records.values()))
-    _finish(manifest, pipeline, typed, report, gen)
+    _finish(manifest, pipeline, typed, report, gen, stale)
     return report
 
 
@@ -322,14 +325,15 @@ def _cached_any(path: Path, name: str) -> StageRecord | None:
 
 
 def _finish(manifest: Manifest, pipeline: Pipeline, typed: Mapping[str, Any], report: RunReport,
-            gen: _Generation) -> None:
+            gen: _Generation, stale: list[str]) -> None:
     """Write ``summary.json`` and ``provenance.json``, then complete the generation (``generation.json`` last).
 
     When no stage ran and ``out/`` already holds exactly this set as a complete generation, nothing is written.
+    With ``stale`` stages (reused by ``--only`` although out of date) the generation stays unfinished.
     """
     out = manifest.out_dir
     cur = read_generation(out)
-    if gen.number is None and cur is not None and cur.get("complete") is True:
+    if gen.number is None and cur is not None and cur.get("complete") is True and not stale:
         number = int(cur["generation"])
         texts = _trial_records(manifest, pipeline, typed, report, number)
         if all(_holds(out / n, t) for n, t in texts.items()) and cur == complete_record(
@@ -340,6 +344,10 @@ def _finish(manifest: Manifest, pipeline: Pipeline, typed: Mapping[str, Any], re
     for n, t in texts.items():
         if not _holds(out / n, t):
             write_text_atomic(out / n, t)
+    if stale:
+        log.warning("%s: %s reused out of date (--only): out/ is not the outputs of one run", out, ", ".join(stale))
+        mark_stale(out, number, pipeline.name, pipeline.stages, stale)
+        return
     write_generation(out, complete_record(out, number, pipeline.name, report.records, [out / n for n in texts]))
 
 

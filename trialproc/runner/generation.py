@@ -16,6 +16,9 @@ so a run killed half way would leave new streams beside an old
    and the SHA-256 of every file of the set.
 
 A run with nothing to do writes nothing, so the generation stays the same.
+A run of some stages only (``--only``) that had to reuse out-of-date outputs
+of the others leaves the generation unfinished and names them
+(:func:`mark_stale`).
 :func:`check_generation` tells whether ``out/`` holds one complete set, and
 if not, says which stages are from which generation; ``trialproc report``
 and the campaign use it.
@@ -34,7 +37,7 @@ from .hashing import sha256_file
 from .stage import StageRecord
 
 __all__ = ["GENERATION_FILE", "GenerationCheck", "begin_generation", "check_generation", "complete_record",
-           "read_generation", "write_generation"]
+           "mark_stale", "read_generation", "write_generation"]
 
 #: the file, in ``out/``, that names the generation ``out/`` holds
 GENERATION_FILE = "generation.json"
@@ -69,6 +72,17 @@ def begin_generation(out_dir: Path, pipeline: str, stages: Sequence[str]) -> int
         "skipped": sorted(n for n, s in before.items() if isinstance(s, dict) and "skipped" in s),
     })
     return number
+
+
+def mark_stale(out_dir: Path, number: int, pipeline: str, stages: Sequence[str], stale: Sequence[str]) -> None:
+    """Leave generation ``number`` unfinished, naming the stages whose outputs are out of date.
+
+    For a run of some stages only (``--only``) that reused outputs of stages
+    whose key has changed since: the set is not the outputs of one run.
+    """
+    write_json_atomic(out_dir / GENERATION_FILE, {
+        "generation": number, "complete": False, "pipeline": pipeline, "stages": list(stages), "stale": list(stale),
+    })
 
 
 def complete_record(out_dir: Path, number: int, pipeline: str, records: Sequence[StageRecord],
@@ -200,6 +214,11 @@ def check_generation(out_dir: str | Path) -> GenerationCheck:
 
 
 def _interrupted(out: Path, number: int, doc: Mapping[str, Any], gens: Mapping[str, int]) -> str:
+    stale = [s for s in doc.get("stale", []) if isinstance(s, str)]
+    if stale:
+        return (f"{out} was written by a run of some stages only (--only): {_names(stale)} "
+                f"{'is' if len(stale) == 1 else 'are'} out of date (inputs, parameters or code changed since); "
+                f"{_rerun(out)}")
     order = [s for s in doc.get("stages", []) if isinstance(s, str)] or sorted(gens)
     new = [s for s in order if gens.get(s) == number]
     old: dict[int, list[str]] = {}
