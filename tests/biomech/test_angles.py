@@ -304,3 +304,71 @@ def test_lean_relative_to_a_deck_sensor_bad_input() -> None:
     s = _orientation_stream(t, np.stack([np.eye(3)] * 2))
     with pytest.raises(ParameterError, match="person_imu: fewer than three instants with both orientations"):
         lean_from_deck_sensor(s, s)
+
+
+def _deck_stream(s: dict[str, np.ndarray]) -> Stream:
+    cols = {"roll": s["roll"], "pitch": s["pitch"], "yaw": s["yaw"]}
+    return Stream.from_arrays(s["t"], cols, {k: "rad" for k in cols}, frame="ship", source="deck")
+
+
+def _led_stream(t: np.ndarray, xyz: np.ndarray) -> Stream:
+    cols = {a: xyz[:, i] for i, a in enumerate("xyz")}
+    return Stream.from_arrays(t, cols, {a: "m" for a in cols}, frame="ship", source="points3d_led")
+
+
+#: NWU from ENU: north is ENU's y, west is ENU's -x
+R_NWU_FROM_ENU = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+
+
+@pytest.mark.parametrize("frame", ["ENU", "NWU"])
+def test_body_angles_of_a_trial_match_the_truth(frame: str) -> None:
+    from trialproc.biomech.angles import measure_body_angles
+
+    s = _scene("port", yaw=0.7)
+    R = s["R_ws"] if frame == "ENU" else R_NWU_FROM_ENU @ s["R_ws"]
+    # the LED is carried elsewhere first (the wand, far from the subject), then worn at CoM height
+    led = s["led"].copy()
+    led[:300] += np.array([3.0, 2.0, 0.5])
+    res = measure_body_angles(_deck_stream(s), facing="port", person_imu=_imu_stream(s["t"], R, frame=frame),
+                              R_body_from_sensor=R_BODY_FROM_SENSOR, led_points=_led_stream(s["t"], led),
+                              ankle_m=ANKLE)
+    # alpha in the ship's sway plane (the deck's heading carried into the MTx's frame) = gamma + roll
+    np.testing.assert_allclose(res.alpha.column("alpha"), s["gamma"] + s["roll"], atol=1e-9)
+    np.testing.assert_allclose(res.phi.column("phi"), s["roll"], atol=1e-12)
+    assert res.n_led_points == len(s["t"]) - 300 and res.subject_led.t[0] == s["t"][300]
+    np.testing.assert_allclose(res.gamma.column("gamma"), s["gamma"][300:], atol=1e-9)
+    assert res.residual.rms < 1e-9 and res.residual.n == len(s["t"]) - 300
+    assert res.pendulum.fraction_holding == 1.0 and abs(res.led_offset_rad) < 1e-12
+    summ = res.summary()
+    assert summ["subject_led"] == {"n": len(s["t"]) - 300, "t_first_s": s["t"][300], "t_last_s": s["t"][-1]}
+    assert summ["pendulum"]["flagged"] is False and summ["alpha_gamma_phi"]["rms_rad"] < 1e-9
+    assert {res.alpha.source, res.gamma.source, res.phi.source} == {"angles:alpha", "angles:gamma", "angles:phi"}
+
+
+def test_an_led_worn_off_the_sway_plane_is_no_lean_out_of_it() -> None:
+    from trialproc.biomech.angles import measure_body_angles, sway_axis
+
+    s = _scene("port")
+    c = 0.12  # the LED sits 12 cm off the sway plane (on the hip, towards the cameras)
+    led = s["led"] + c * sway_axis("port")
+    res = measure_body_angles(_deck_stream(s), facing="port", led_points=_led_stream(s["t"], led), ankle_m=ANKLE)
+    assert res.led_offset_rad == pytest.approx(np.arctan2(c, L_LED), abs=1e-12)
+    np.testing.assert_allclose(res.gamma.column("gamma"), s["gamma"], atol=1e-9)
+    assert res.pendulum.max_out_of_plane_rad < 1e-9 and not res.summary()["pendulum"]["flagged"]
+    assert res.alpha is None and res.residual is None and "alpha_gamma_phi" not in res.summary()
+
+
+def test_body_angles_without_the_subjects_led() -> None:
+    from trialproc.biomech.angles import measure_body_angles
+
+    s = _scene("port")
+    alone = measure_body_angles(_deck_stream(s), facing="port")
+    assert alone.gamma is None and alone.alpha is None and alone.summary() == {"facing": "port"}
+    far = _led_stream(s["t"], s["led"] + np.array([0.0, 0.0, 3.0]))  # 4 m above the ankle: not the subject
+    res = measure_body_angles(_deck_stream(s), facing="port", led_points=far, ankle_m=ANKLE)
+    assert res.gamma is None and res.n_led_points == 0
+    assert res.summary()["subject_led"] == {"n": 0, "note": "no stretch of LED points looks like the subject's LED"}
+    few = _led_stream(s["t"][:9], s["led"][:9])
+    assert measure_body_angles(_deck_stream(s), facing="port", led_points=few, ankle_m=ANKLE).gamma is None
+    with pytest.raises(ParameterError, match="facing: must be one of"):
+        measure_body_angles(_deck_stream(s), facing="up")

@@ -40,9 +40,66 @@ def test_mcap_round_trip_matches_streams(tmp_path, rng):
         assert "[m/s^2]" in json.loads(schema.data)["properties"]["acc_y"]["description"]
         assert summ.schemas[topics["/tf"].schema_id].name == "foxglove.FrameTransform"
         got = {}
-        for _, ch, msg in reader.iter_messages(topics=["/streams/ship_at_subject"], starting_at=int((t0 + 0.05) * 1e9),
+        for _, _, msg in reader.iter_messages(topics=["/streams/ship_at_subject"], starting_at=int((t0 + 0.05) * 1e9),
                                                ending_at=int((t0 + 0.08) * 1e9)):
             d = json.loads(msg.data)
             got[round(d["t"], 6)] = d
     assert sorted(got) == [0.05, 0.06, 0.07, 0.08]
     assert got[0.06]["roll"] == roll[6] and got[0.07]["acc_y"] is None
+
+
+def _orientation_doc(intrinsics):
+    R = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    cams = {"cam1": {"R_ship_from_camera": R.tolist(), "position_m": [1.0, 2.0, 3.0],
+                     "position_sigma_m": [0.001] * 3, "rotation_sigma_rad": [0.002] * 3, "intrinsics": intrinsics},
+            "cam2": {"R_ship_from_camera": np.eye(3).tolist(), "position_m": [0.0, 0.0, 2.0]}}
+    return {"sigma0_px": 0.4, "reprojection_rms_px": 0.5, "n_points": 10, "n_outliers": 0, "cameras": cams}
+
+
+def test_cameras_for_the_mcap_come_from_orientation_json(tmp_path):
+    from trialproc.io.mcap_out import read_mcap_cameras
+
+    intr = {"fx": 1500.0, "fy": 1490.0, "cx": 960.0, "cy": 540.0, "width": 1920, "height": 1080, "k1": -0.1,
+            "k2": 0.0, "p1": 0.0, "p2": 0.002, "k3": 0.03}
+    path = tmp_path / "orientation.json"
+    path.write_text(json.dumps(_orientation_doc(intr)))
+    cams = read_mcap_cameras(path)
+    assert [c.id for c in cams] == ["cam1"]  # cam2 has no interior orientation: left out
+    c = cams[0]
+    np.testing.assert_array_equal(c.K, [[1500.0, 0, 960.0], [0, 1490.0, 540.0], [0, 0, 1.0]])
+    np.testing.assert_array_equal(c.dist, [-0.1, 0.0, 0.0, 0.002, 0.03])  # OpenCV's order k1 k2 p1 p2 k3
+    np.testing.assert_array_equal(c.R_ship_from_camera, [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    np.testing.assert_array_equal(c.position_m, [1.0, 2.0, 3.0])
+    assert (c.width, c.height) == (1920, 1080)
+    assert read_mcap_cameras(tmp_path / "absent.json") == []  # an IMU-only trial
+
+
+def test_cameras_for_the_mcap_bad_orientation_json(tmp_path):
+    import pytest
+
+    from trialproc.errors import FormatError
+    from trialproc.io.mcap_out import read_mcap_cameras
+
+    path = tmp_path / "orientation.json"
+    path.write_text(json.dumps(_orientation_doc({"fx": 1500.0, "fy": 1490.0, "cx": 960.0, "cy": 540.0,
+                                                 "height": 1080})))
+    with pytest.raises(FormatError, match=r"orientation\.json: .*cameras\.cam1\.intrinsics: missing or incomplete"):
+        read_mcap_cameras(path)
+    path.write_text(json.dumps({"cameras": {"cam1": {"position_m": [0, 0, 0]}}}))
+    with pytest.raises(FormatError, match="cameras.cam1: missing 'R_ship_from_camera'"):
+        read_mcap_cameras(path)
+
+
+def test_trajectories_are_the_3d_point_streams_and_the_clock_starts_at_midnight_utc():
+    import datetime as dt
+
+    from trialproc.io.mcap_out import t0_unix_from_date, trajectories_from_streams
+
+    t = np.arange(5.0)
+    xyz = Stream.from_arrays(t, {"x": t, "y": 2 * t, "z": 3 * t}, {"x": "m", "y": "m", "z": "m"}, frame="ship",
+                             source="tri")
+    flat = Stream.from_arrays(t, {"x": t}, {"x": "m"}, frame="ship", source="tri")
+    trajs = trajectories_from_streams({"points3d_led": xyz, "points3d_flat": flat, "phi": xyz})
+    assert [tr.id for tr in trajs] == ["led"]
+    np.testing.assert_array_equal(trajs[0].xyz, np.c_[t, 2 * t, 3 * t])
+    assert t0_unix_from_date(dt.date(2010, 6, 12)) == 1276300800.0  # 2010-06-12 00:00:00 UTC

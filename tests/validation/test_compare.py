@@ -42,3 +42,34 @@ def test_bad_inputs():
         compare_signals([1, 2, 3], [1, 2, 3], dt=0)
     with pytest.raises(ParameterError, match=r"needs at least 3 samples where both signals are finite"):
         compare_signals([1, np.nan, 3], [1, 2, np.nan], dt=0.1)
+
+
+def test_cross_correlation_peaks_at_the_delay_and_is_what_compare_signals_searches():
+    from trialproc.validation.compare import cross_correlation
+
+    dt = 0.01
+    t = np.arange(0, 60, dt)
+    rng = np.random.default_rng(4)
+    x = np.convolve(rng.standard_normal(len(t)), np.ones(25) / 25, mode="same")
+    lags, rho = cross_correlation(x, np.roll(x, 37), dt=dt, max_lag_s=1.0)
+    assert lags[np.argmax(rho)] == pytest.approx(0.37, abs=1e-9) and rho.max() == pytest.approx(1.0, abs=0.02)
+    assert lags.min() >= -1.0 and lags.max() <= 1.0
+    # compare_signals' lag is the peak of this curve within its window (refined between samples)
+    a = compare_signals(x, np.roll(x, 37), dt=dt, max_lag_s=1.0)
+    assert a.lag_s == pytest.approx(0.37, abs=dt / 2)
+    # a negated model correlates -1; a window shorter than the delay misses the peak
+    _, rho_neg = cross_correlation(x, -np.roll(x, 37), dt=dt, max_lag_s=1.0)
+    assert rho_neg.min() == pytest.approx(-rho.max())
+    lags_short, rho_short = cross_correlation(x, np.roll(x, 37), dt=dt, max_lag_s=0.2)
+    assert lags_short.max() <= 0.2 and rho_short.max() < 0.5
+
+
+def test_cross_correlation_bad_input():
+    from trialproc.validation.compare import cross_correlation
+
+    with pytest.raises(ParameterError, match="dt: must be finite and > 0"):
+        cross_correlation(np.ones(5), np.ones(5), dt=0.0, max_lag_s=1.0)
+    with pytest.raises(ParameterError, match=r"y_model: must be 1-D with the shape of y_meas \(5,\)"):
+        cross_correlation(np.ones(5), np.ones(4), dt=0.1, max_lag_s=1.0)
+    with pytest.raises(ParameterError, match="max_lag_s: must be finite and >= 0"):
+        cross_correlation(np.ones(5), np.ones(5), dt=0.1, max_lag_s=-1.0)

@@ -280,44 +280,33 @@ def _trajectory_messages(trajs: Sequence[Trajectory], t0_ns: int) -> Iterator[tu
             yield ns, f"/points/{tr.id}/scene", json.dumps({"deletions": [], "entities": [ent]}).encode()
 
 
-_DIST_KEYS = ("k1", "k2", "p1", "p2", "k3")
-
-
 def read_mcap_cameras(orientation_path: str | Path) -> list[CameraEntry]:
-    """The cameras of ``out/orientation.json`` that carry their interior orientation, for the MCAP.
+    """The cameras of ``out/orientation.json`` with their interior orientation, for the MCAP.
 
-    Poses come from :func:`trialproc.io.orientation_json.read_orientation`;
-    the intrinsics from each camera's ``intrinsics`` block (``fx, fy, cx, cy,
-    width, height`` and Brown distortion ``k1, k2, p1, p2, k3``, 0 when
-    absent). Cameras without intrinsics are left out; a missing file gives no
+    Poses and camera models from :func:`trialproc.io.orientation_json.read_orientation`
+    (OpenCV order: ``K`` from fx, fy, cx, cy; Brown distortion k1, k2, p1,
+    p2, k3). Cameras without intrinsics are left out; a missing file gives no
     camera (an IMU-only trial).
 
     Raises
     ------
     FormatError
-        The file is not a valid orientation document, or an ``intrinsics``
-        block lacks a key (named).
+        The file is not a valid orientation document (what is wrong is named).
     """
-    from ..errors import FormatError
     from .orientation_json import read_orientation
 
     p = Path(orientation_path)
     if not p.is_file():
         return []
-    orientation = read_orientation(p)
-    doc = json.loads(p.read_text(encoding="utf-8"))
+    o = read_orientation(p)
     cams = []
-    for cid, pose in orientation.poses.items():
-        intr = doc["cameras"][cid].get("intrinsics")
-        if not intr:
+    for cid, pose in o.poses.items():
+        m = o.models.get(cid)
+        if m is None:
             continue
-        try:
-            K = np.array([[intr["fx"], 0, intr["cx"]], [0, intr["fy"], intr["cy"]], [0, 0, 1.0]])
-            size = int(intr["width"]), int(intr["height"])
-        except KeyError as err:
-            raise FormatError(p, None, f"cameras.{cid}.intrinsics: missing {err.args[0]!r}") from err
-        dist = np.array([intr.get(k, 0.0) for k in _DIST_KEYS])
-        cams.append(CameraEntry(cid, size[0], size[1], K, dist, pose.R_ship_from_camera, pose.position_m))
+        K = np.array([[m.fx, 0, m.cx], [0, m.fy, m.cy], [0, 0, 1.0]])
+        dist = np.array([m.k1, m.k2, m.p1, m.p2, m.k3])
+        cams.append(CameraEntry(cid, m.width, m.height, K, dist, pose.R_ship_from_camera, pose.position_m))
     return cams
 
 

@@ -3,8 +3,9 @@
 The IMU sits on a rigid plate carrying three or more photogrammetric
 targets. From the targets' 3D positions per video frame:
 
-1. the plate pose, ``R_world_from_plate`` and its origin, by the SVD
-   (Kabsch) fit of the plate's known target layout (:func:`fit_plate_pose`);
+1. the plate pose, ``R_world_from_plate`` and its origin, by the rigid
+   (Kabsch) fit of the plate's known target layout (:func:`fit_plate_pose`,
+   through :func:`trialproc.rigid.fit_similarity`);
 2. the sensor's position and orientation, through the mounting
    ``R_plate_from_sensor`` and the sensor's position on the plate;
 3. the sensor's acceleration by differentiating its position twice, plus
@@ -33,11 +34,12 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.signal import butter, sosfiltfilt
 
 from .._check import check_finite, check_increasing, check_positive, check_shape
 from ..biomech.rotations import R_from_quaternion, R_global_from_stream, euler_zyx_from_R, quaternion_from_R
 from ..errors import ParameterError, ProcessingError
+from ..filters import lowpass
+from ..rigid import fit_similarity
 from ..types import Stream
 
 __all__ = ["ChannelAgreement", "ImuVideoResult", "fit_plate_pose", "second_derivative", "compare_imu_video"]
@@ -111,7 +113,7 @@ def fit_plate_pose(
     targets_world: NDArray[np.float64],
     targets_plate: NDArray[np.float64],
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """Rigid pose of the plate per frame from 3+ targets (SVD / Kabsch).
+    """Rigid pose of the plate per frame from 3+ targets (Kabsch).
 
     Parameters
     ----------
@@ -131,8 +133,8 @@ def fit_plate_pose(
 
     Notes
     -----
-    Minimises ``sum |R b_k + p - w_k|^2`` (Kabsch 1976): with centred sets
-    ``H = B^T W = U S V^T``, ``R = V diag(1, 1, det(V U^T)) U^T``.
+    Minimises ``sum |R b_k + p - w_k|^2`` (Kabsch 1976) per frame with
+    :func:`trialproc.rigid.fit_similarity` (scale held at 1).
     """
     B = check_finite("targets_plate", check_shape("targets_plate", targets_plate, (None, 3)))
     n_t = B.shape[0]
@@ -151,12 +153,8 @@ def fit_plate_pose(
         if k.sum() < 3 or _is_collinear(B[k]):
             continue
         b, w = B[k], W[i, k]
-        cb, cw = b.mean(axis=0), w.mean(axis=0)
-        U, _, Vt = np.linalg.svd((b - cb).T @ (w - cw))
-        d = np.sign(np.linalg.det(Vt.T @ U.T))
-        Ri = Vt.T @ np.diag([1.0, 1.0, d]) @ U.T
-        R[i], p[i] = Ri, cw - Ri @ cb
-        rms[i] = float(np.sqrt(np.mean(np.sum((b @ Ri.T + p[i] - w) ** 2, axis=1))))
+        _, R[i], p[i] = fit_similarity(b, w, scale=False)
+        rms[i] = float(np.sqrt(np.mean(np.sum((b @ R[i].T + p[i] - w) ** 2, axis=1))))
     return R, p, rms
 
 
@@ -187,16 +185,15 @@ def second_derivative(x: NDArray[np.float64], t: NDArray[np.float64]) -> NDArray
     return out
 
 
-def _lowpass(x: NDArray[np.float64], fs: float, cutoff_hz: float) -> NDArray[np.float64]:
-    """Zero-phase 4th-order Butterworth along axis 0 on each finite run (ktk/scipy style)."""
-    sos = butter(4, cutoff_hz, btype="low", fs=fs, output="sos")
-    out = np.full_like(x, np.nan)
-    ok = np.isfinite(x).all(axis=1)
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], ok.astype(np.int8), [0]])))
-    for a, b in zip(edges[::2], edges[1::2], strict=True):
-        if b - a > 27:  # sosfiltfilt's default pad length for 2 sections
-            out[a:b] = sosfiltfilt(sos, x[a:b], axis=0)
-    return out
+def _lowpass(t: NDArray[np.float64], x: NDArray[np.float64], cutoff_hz: float) -> NDArray[np.float64]:
+    """Zero-phase 4th-order Butterworth of the columns of ``x`` on each gap-free run.
+
+    :func:`trialproc.filters.lowpass` on the columns as a stream (NaN runs and time gaps filtered separately).
+    """
+    cols = {f"c{j}": x[:, j] for j in range(x.shape[1])}
+    s = Stream.from_arrays(t, cols, {k: "m" for k in cols}, frame="world", source="plate trajectory")
+    out = lowpass(s, cutoff_hz=cutoff_hz, method="butterworth", order=4)
+    return np.column_stack([out.column(k) for k in cols])
 
 
 def _interp_imu(imu: Stream, t: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -303,7 +300,7 @@ def compare_imu_video(
         cut = check_positive("lowpass_hz", lowpass_hz)
         if cut >= fs / 2:
             raise ParameterError("lowpass_hz", f"must be below the video Nyquist frequency {fs / 2:g} Hz, got {cut:g}")
-        pos = _lowpass(pos, fs, cut)
+        pos = _lowpass(t, pos, cut)
     a_w = second_derivative(pos, t)
     f_w = a_w + np.array([0.0, 0.0, g])  # specific force = a - g_world, g_world = (0, 0, -g)
     acc_video = np.einsum("nji,nj->ni", R_ws, f_w)  # R_sensor_from_world = R_ws^T
