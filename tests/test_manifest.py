@@ -93,12 +93,24 @@ def test_design_example_loads_with_every_value(tmp_path):
         ('id = "person"', 'id = "ship"', r"imu\[1\].id: expected an id not used by another entry"),
         ("[ship]", "[boat]\n[ship]", r"boat: expected one of the sections"),
         ("m = 0.500", "m = 0", r"orientation.known_distances\[0\].m: expected a number > 0"),
+        ("band_hz = [0.05, 2.0]", "band_hz = [-0.1, 2.0]", r"processing.band_hz: expected \[low, high\] with 0 <= low"),
+        ('filter = "ideal"', 'filter = "ideal"\nfilter_order = 0',
+         r"processing.filter_order: expected an integer from 1"),
+        ('filter = "ideal"', 'filter = "ideal"\nfilter_order = 2.5', r"processing.filter_order: expected an integer"),
+        ("[processing]", "[model]\nthird_pole = -0.5\n[processing]", r"model.third_pole: expected a number > 0"),
     ],
 )
 def test_bad_values_name_the_key(tmp_path, old, new, match):
     assert old in GOOD
     with pytest.raises(ManifestError, match=match):
         load_manifest(_trial(tmp_path, GOOD.replace(old, new, 1)))
+
+
+def test_processing_settings_are_kept(tmp_path):
+    text = GOOD.replace("band_hz = [0.05, 2.0]", "band_hz = [0.0, 1.5]").replace(
+        'filter = "ideal"', 'filter = "butterworth"\nfilter_order = 6')
+    p = load_manifest(_trial(tmp_path, text)).processing
+    assert (p.band_hz, p.filter, p.filter_order) == ((0.0, 1.5), "butterworth", 6)  # a band from 0: a low-pass
 
 
 def test_missing_file_names_the_key(tmp_path):
