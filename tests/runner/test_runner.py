@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import pickle
 import textwrap
 from dataclasses import dataclass
 from pathlib import Path
@@ -11,8 +12,8 @@ import pytest
 
 from trialproc.errors import ManifestError, ProcessingError
 from trialproc.io.atomic import write_text_atomic
-from trialproc.manifest import load_manifest
-from trialproc.runner.core import RunReport, check_generation, run_pipeline
+from trialproc.manifest import Manifest, load_manifest
+from trialproc.runner.core import RecordingManifest, RunReport, check_generation, run_pipeline
 from trialproc.runner.pipeline import Pipeline, load_pipeline
 from trialproc.runner.stage import Stage, StageContext, StageOutput
 
@@ -127,6 +128,19 @@ def test_manifest_sections_a_stage_read_are_part_of_its_key(trial: Path) -> None
     # a value of a section t_a read (the IMU's mounting, not the file): t_a reruns, b stays (same a.txt)
     (trial / "trial.toml").write_text(MANIFEST + "position_m = [1.0, 0.0, 0.5]\n")
     assert _run(trial).ran == ["t_a"]
+
+
+def test_recording_manifest_notes_reads_is_read_only_and_pickles_as_the_manifest(trial: Path) -> None:
+    m = load_manifest(trial)
+    view = RecordingManifest(m)
+    assert view.subject.mass_kg == 70 and view.out_dir == trial / "out" and view.root == trial
+    assert view.input_files() == m.input_files()  # a method runs on the view: what it reads is noted too
+    assert {"subject", "imus"} <= view.read and not {"out_dir", "root", "path"} & view.read
+    with pytest.raises(AttributeError, match="the manifest is read-only"):
+        view.subject = None  # type: ignore[misc]
+    # a worker process (ProcessMap, Dask) gets the manifest itself
+    again = pickle.loads(pickle.dumps(view))
+    assert type(again) is Manifest and again == m
 
 
 def test_damaged_output_is_redone(trial: Path) -> None:
