@@ -143,6 +143,19 @@ def test_recording_manifest_notes_reads_is_read_only_and_pickles_as_the_manifest
     assert type(again) is Manifest and again == m
 
 
+def test_manifest_values_do_not_depend_on_the_process_or_the_trial_location(tmp_path: Path) -> None:
+    import numpy as np
+
+    from trialproc.runner.core import _plain
+
+    root = tmp_path / "trial"
+    assert _plain({"b": {3, 1, 2}, "a": (root / "imu" / "x.txt", Path("/elsewhere/y"))}, root) == {
+        "b": [1, 2, 3], "a": ["imu/x.txt", "/elsewhere/y"]}
+    big = np.arange(2000.0)
+    assert _plain(big, root) == big.tolist()  # every value (a repr would elide the middle)
+    assert _plain(frozenset({"port", "aft"}), root) == ["aft", "port"]
+
+
 def test_damaged_output_is_redone(trial: Path) -> None:
     _run(trial)
     (trial / "out" / "a.txt").write_text("tampered")

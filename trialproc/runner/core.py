@@ -87,6 +87,10 @@ class RecordingManifest:
     view as ``self``, so what they read is noted too. :attr:`read` is the set
     of top-level fields touched (``subject``, ``imus``, ``raw`` ...), the
     trial's location excepted.
+
+    Pickled (for ``ctx.map`` in worker processes) it becomes the manifest
+    itself, and what a worker reads is not noted: a stage hands its workers
+    the values they need (plain data), read here.
     """
 
     __slots__ = ("_manifest", "read")
@@ -127,6 +131,10 @@ def _plain(obj: Any, root: Path) -> Any:
         return {str(k): _plain(v, root) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
         return [_plain(v, root) for v in obj]
+    if isinstance(obj, (set, frozenset)):  # in an order that does not depend on the process's hash seed
+        return sorted((_plain(v, root) for v in obj), key=lambda v: json.dumps(v, sort_keys=True, default=str))
+    if hasattr(obj, "tolist") and callable(obj.tolist):  # numpy: every value, not a shortened repr
+        return _plain(obj.tolist(), root)
     return obj
 
 
