@@ -15,7 +15,7 @@ It declares
 * ``skip(manifest)``: a reason when the trial has nothing for it, else ``None``.
 
 Which manifest values a stage reads is not declared: the runner records the
-sections the stage touched (:class:`ManifestReads`) and keys its cache on
+sections the stage touched (:class:`~trialproc.runner.core.RecordingManifest`) and keys its cache on
 their values.
 
 This module imports no stage; the table of stages is :mod:`trialproc.runner.table`.
