@@ -105,6 +105,25 @@ TOLERANCES: dict[str, Tolerance] = {
 ACCEPTED: dict[str, str] = {
     "files:generation.json": "issue 14, a consistent out/: the generation record, written last, says which run's "
                              "outputs are visible together",
+    "streams/led_cam*.parquet:metadata.meta.width": "issue 14: sync reads the image size from the LED stream, not "
+                                                     "the video_leds summary",
+    "streams/led_cam*.parquet:metadata.meta.height": "the same",
+    "orientation.json:clock_refinement": "issue 14: triangulate reads the camera clock refinement from "
+                                         "orientation.json (written by io/), not the orientation summary",
+    "sync_initial.json:events": "issue 14: orientation reads the switch events from the sync file, not its summary",
+    "sync.json:events": "issue 14: the events under the final clocks, switch knocks with their camera-minus-IMU "
+                        "residual, computed once by the orientation stage instead of by the report",
+    "files:streams/alpha_compared.parquet": "issue 14: the report draws the posture stage's own comparison "
+                                            "(band-passed measured alpha beside the simulated one), recomputes nothing",
+    "trial.mcap:channels./streams/alpha_compared": "the same stream in the MCAP export",
+    "trial.mcap:messages": "the same: one more channel",
+    "summary.json:export_mcap.channels": "the same",
+    "summary.json:export_mcap.messages": "the same",
+    "summary.json:posture.comparison": "the same: the comparison's settings and figures, for the report",
+    "summary.json:mii.criteria": "issue 14: the personnel criteria computed by the mii stage, not by the report",
+    "summary.json:deck_motion.filter_order": "issue 14: processing.filter_order reaches the filter and is reported",
+    "summary.json:ingest_imu.imus.*.gaps": "issue 14: the report shows the ingest stage's gap count, not its own",
+    "summary.json:ingest_imu.imus.*.longest_step_s": "the same",
 }
 
 #: JSON outputs compared in full, except the dotted paths in ``_JSON_DROP``

@@ -232,7 +232,7 @@ def test_mcap_channels_counts_and_message_data_are_compared(ref_dir: Path, tmp_p
     act = _out_dir(tmp_path / "act")
     _mcap(ref_dir / "trial.mcap", iter([("/a", 1, b'{"x":1}'), ("/a", 2, b'{"x":2}'), ("/b", 2, b"{}")]))
     _mcap(act / "trial.mcap", iter([("/a", 1, b'{"x":1}'), ("/a", 2, b'{"x":3}')]))
-    diff = _diff(ref_dir, act)
+    diff = _diff(ref_dir, act, accepted={})  # the real table accepts the count change of a new channel
     assert diff[0].startswith("trial.mcap: channels./a.data_sha256: ")
     assert diff[1].startswith("trial.mcap: channels./b: missing (reference ")
     assert diff[2] == "trial.mcap: messages: 2, reference 3 (d -1)"

@@ -328,3 +328,20 @@ def test_streams_move_onto_the_trial_clock() -> None:
     assert list(out.data.columns) == ["t_device", "x"] and out.units["t_device"] == "s"
     np.testing.assert_array_equal(out.column("t_device"), [1.0, 2.0, 4.0])
     assert dict(out.meta) == {"clock": "trial", "width": 320} and s.meta["clock"] == "device"
+
+
+def test_switch_residuals_are_camera_minus_imu_under_the_final_clocks():
+    from trialproc.sync.trial import switch_residuals
+    from trialproc.types import ClockMap, SyncEvent
+
+    clocks = {"cam1": ClockMap(10.0, 1.0 + 20e-6), "person": ClockMap(-2.0, 1.0)}
+    knock = SyncEvent("cam1", "switch", 5.0, 0.0, None, "person", 17.0 + 0.003, 0.0)
+    led = SyncEvent("cam2", "led_on", 1.0, 11.0, 0.0004)
+    out = switch_residuals([knock, led], clocks)
+    t_cam = 10.0 + (1.0 + 20e-6) * 5.0
+    assert out[0].t_trial == pytest.approx(t_cam, abs=1e-12)
+    assert out[0].imu_t_trial == pytest.approx(15.003, abs=1e-12)
+    assert out[0].residual_s == pytest.approx(t_cam - 15.003, abs=1e-12)
+    assert out[1] == led  # LED events keep their camera-to-camera fit residual
+    # a knock whose IMU has no clock is left as it was
+    assert switch_residuals([knock], {"cam1": clocks["cam1"]}) == (knock,)

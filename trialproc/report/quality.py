@@ -168,13 +168,14 @@ def _residual_figure(events: Sequence[Mapping[str, Any]]) -> Figure | None:
 def build_sync_section(r: ReportInputs) -> Section | None:
     """Synchronisation: clock offsets and rates with their uncertainty, events and their residuals.
 
-    Uses ``out/sync.json`` (``trial_time = offset_s + rate * device_time``) and
-    ``summary["sync"]`` (events with the stage's ``residual_s``, ``max_offset_sigma_s``). The verdict is ``ok`` up to
+    Uses ``out/sync.json`` (``trial_time = offset_s + rate * device_time``, and its ``events`` under the final
+    clocks, switch knocks with their camera-minus-IMU residual) and ``summary["sync"]`` (the events when
+    ``sync.json`` has none, ``max_offset_sigma_s``). The verdict is ``ok`` up to
     5 ms offset uncertainty, ``warn`` up to one field (20 ms), ``fail`` beyond.
     """
     ssum = r.summary.get("sync") or {}
     clocks = (r.sync or {}).get("clocks") or {}
-    events = list(ssum.get("events") or [])
+    events = list((r.sync or {}).get("events") or ssum.get("events") or [])
     if not clocks and not ssum:
         return None
     nan = float("nan")

@@ -46,6 +46,7 @@ __all__ = [
     "switch_events_only",
     "select_led_events",
     "to_trial_clock",
+    "switch_residuals",
 ]
 
 #: events (or records) must span this long before a clock rate is fitted; shorter, the rate is held at 1
@@ -489,3 +490,26 @@ def to_trial_clock(stream: Stream, clock: ClockMap) -> Stream:
     df.index = clock.to_trial(stream.t)
     df.index.name = "t"
     return stream.replace(data=df, units={"t_device": "s", **stream.units}, meta={**stream.meta, "clock": "trial"})
+
+
+def switch_residuals(events: Sequence[SyncEvent], clocks: Mapping[str, ClockMap]) -> tuple[SyncEvent, ...]:
+    """The events under the final clocks: each switch knock with its residual, camera minus IMU on the trial clock.
+
+    A knock is seen twice, by a camera (the LED's onset, ``t_device`` on the
+    camera's clock) and by the IMU it shakes (``imu_t_device``); mapped onto
+    the trial clock by the final maps, the two instants differ by
+    ``residual_s``, which should scatter within the IMU's sample interval
+    around zero. ``t_trial`` and ``imu_t_trial`` are re-mapped by the final
+    clocks; LED events (their residual is the camera-to-camera fit's) are
+    returned unchanged.
+    """
+    out = []
+    for e in events:
+        cam, imu = clocks.get(e.device), clocks.get(e.imu) if e.imu else None
+        if e.kind != "switch" or cam is None or imu is None:
+            out.append(e)
+            continue
+        t_cam = float(cam.to_trial(e.t_device))
+        t_imu = float(imu.to_trial(e.imu_t_device))
+        out.append(replace(e, t_trial=t_cam, imu_t_trial=t_imu, residual_s=t_cam - t_imu))
+    return tuple(out)

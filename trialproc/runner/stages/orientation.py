@@ -13,6 +13,7 @@ refined) and the bundle residuals ``streams/residuals_<camera>.parquet``.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -23,7 +24,7 @@ if TYPE_CHECKING:
     from ...biomech.lean_tie import LeanTie, LeanTieOptions
     from ...photogrammetry.camera import CameraModel
     from ...photogrammetry.exterior import ExteriorResult, OrientOptions
-    from ...types import ClockMap, Stream
+    from ...types import ClockMap, Stream, SyncEvent
 
 __all__ = ["OrientationParams", "orientation_stage", "STAGES"]
 
@@ -82,11 +83,13 @@ def _lean_sensors(ctx: StageContext) -> tuple[Stream | None, Stream | None, str]
     return person, read_stream(ctx.file("ingest_imu", partners[0])), partners[0].removeprefix("imu_person__")
 
 
-def _write(m: Manifest, ext: ExteriorResult, lean: LeanTie, clocks: dict[str, ClockMap]) -> StageOutput:
+def _write(m: Manifest, ext: ExteriorResult, lean: LeanTie, clocks: dict[str, ClockMap],
+           events: Sequence[SyncEvent]) -> StageOutput:
     from ...io.orientation_json import orientation_from_bundle, write_orientation
     from ...io.streams import write_stream
     from ...io.sync_json import write_sync_json
     from ...photogrammetry.timing import refine_clock_maps
+    from ...sync.trial import switch_residuals
     from ...types import Stream
 
     orient = orientation_from_bundle(ext.bundle, ext.camera_ids, clock_shifts=lean.shifts)
@@ -97,8 +100,9 @@ def _write(m: Manifest, ext: ExteriorResult, lean: LeanTie, clocks: dict[str, Cl
             Stream.from_arrays(ext.t_s, {"dx": r[:, 0], "dy": r[:, 1]}, {"dx": "px", "dy": "px"},
                                frame=f"image:{cid}", source="orientation"),
             m.out_dir / "streams" / f"residuals_{cid}.parquet")
-    out.files["sync"] = write_sync_json(m.out_dir / "sync.json", refine_clock_maps(clocks, lean.shifts),
-                                        reference=m.sync.reference)
+    final = refine_clock_maps(clocks, lean.shifts)
+    out.files["sync"] = write_sync_json(m.out_dir / "sync.json", final, reference=m.sync.reference,
+                                        events=switch_residuals(events, final))
     out.summary = {**ext.summary(lean.shifts), "lean_tie": lean.summary()}
     return out
 
@@ -113,13 +117,14 @@ def orientation_stage(ctx: StageContext) -> StageOutput:
     tracks, models = _tracks_and_models(ctx)
     sync_file = ctx.file("sync", "sync")
     _, clocks = read_sync_json(sync_file)
-    hits = [e.imu_t_trial for e in read_sync_events(sync_file) if e.kind == "switch" and e.imu]
+    events = read_sync_events(sync_file)
+    hits = [e.imu_t_trial for e in events if e.kind == "switch" and e.imu]
     ext = orient_from_tracks(tracks, models, m.reference_points, m.known_distances, options=p.orient_options(),
                              switch_t_s=hits)
     person, deck, deck_id = _lean_sensors(ctx)
     lean = tie_by_lean(ext, tracks, person, deck, clocks.get("person"), ankle_m=m.subject.ankle_position_m,
                        facing=m.subject.facing, options=p.lean_options(), deck_id=deck_id)
-    return _write(m, ext, lean, clocks)
+    return _write(m, ext, lean, clocks, events)
 
 
 def _two_cameras(m: Manifest) -> str | None:
