@@ -9,7 +9,8 @@ import pytest
 from trialproc.cli import main
 from trialproc.io.streams import read_stream
 from trialproc.manifest import load_manifest
-from trialproc.runner import load_pipeline, run_pipeline
+from trialproc.runner.core import run_pipeline
+from trialproc.runner.pipeline import load_pipeline
 
 
 @pytest.fixture(scope="module")

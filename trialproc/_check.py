@@ -25,7 +25,7 @@ def check_option(name: str, value: Any, allowed: Iterable[Any]) -> Any:
 def check_shape(name: str, arr: Any, shape: Sequence[int | None]) -> NDArray[np.float64]:
     """Return ``arr`` as float64 after checking its shape (``None`` = any size)."""
     a = np.asarray(arr, dtype=np.float64)
-    ok = a.ndim == len(shape) and all(s is None or s == d for s, d in zip(shape, a.shape))
+    ok = a.ndim == len(shape) and all(s is None or s == d for s, d in zip(shape, a.shape, strict=True))
     if not ok:
         want = "(" + ", ".join("n" if s is None else str(s) for s in shape) + ")"
         raise ParameterError(name, f"must have shape {want}, got {a.shape}")
@@ -38,7 +38,8 @@ def check_finite(name: str, arr: Any) -> NDArray[np.float64]:
     bad = ~np.isfinite(a)
     if bad.any():
         first = int(np.flatnonzero(bad.ravel())[0])
-        raise ParameterError(name, f"must be finite; {int(bad.sum())} values are NaN or inf (first at flat index {first})")
+        raise ParameterError(name, f"must be finite; {int(bad.sum())} values are NaN or inf "
+                                   f"(first at flat index {first})")
     return a
 
 
@@ -59,5 +60,6 @@ def check_increasing(name: str, t: Any) -> NDArray[np.float64]:
     d = np.diff(a)
     if (d <= 0).any():
         i = int(np.flatnonzero(d <= 0)[0])
-        raise ParameterError(name, f"must be strictly increasing; sample {i + 1} ({float(a[i + 1])!r}) follows {float(a[i])!r}")
+        raise ParameterError(name, f"must be strictly increasing; sample {i + 1} ({float(a[i + 1])!r}) "
+                                   f"follows {float(a[i])!r}")
     return a

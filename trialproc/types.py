@@ -69,7 +69,8 @@ class Stream:
             if (d <= 0).any():
                 i = int(np.flatnonzero(d <= 0)[0])
                 raise ParameterError(
-                    "Stream.data", f"time must be strictly increasing; t[{i + 1}]={float(t[i + 1])!r} follows t[{i}]={float(t[i])!r}"
+                    "Stream.data",
+                    f"time must be strictly increasing; t[{i + 1}]={float(t[i + 1])!r} follows t[{i}]={float(t[i])!r}",
                 )
         missing = [c for c in df.columns if c not in self.units]
         if missing:
@@ -182,7 +183,8 @@ class Damage:
             "good": self.good,
             "damaged": self.total,
             "kinds": {
-                k: {"count": e.count, "first_offset": e.first_offset, "unit": e.unit} for k, e in sorted(self.kinds.items())
+                k: {"count": e.count, "first_offset": e.first_offset, "unit": e.unit}
+                for k, e in sorted(self.kinds.items())
             },
         }
 

@@ -43,7 +43,8 @@ def test_pendulum_point_acceleration_matches_double_derivative_of_position():
                                                r_ankle_ship=ankle, axis_ship=axis, gamma=g, gamma_dot=gd,
                                                gamma_ddot=gdd, height_m=h)
     dt = 1e-4
-    num = (_position(t + dt, ankle, axis, h) - 2 * _position(t, ankle, axis, h) + _position(t - dt, ankle, axis, h)) / dt**2
+    num = (_position(t + dt, ankle, axis, h) - 2 * _position(t, ankle, axis, h)
+           + _position(t - dt, ankle, axis, h)) / dt**2
     assert np.abs(a - num).max() < 2e-6
     # orientation: R_body = R_ship R_sway; angular velocity from dR/dt = R [omega]x
     Rp = euler_to_matrix(*_ship(t + dt)[0].T) @ axis_rotation(axis, _gamma(t + dt)[0])

@@ -50,7 +50,10 @@ def quaternion_from_R(R: NDArray[np.float64]) -> NDArray[np.float64]:
 def R_from_euler_zyx(
     roll: NDArray[np.float64], pitch: NDArray[np.float64], yaw: NDArray[np.float64]
 ) -> NDArray[np.float64]:
-    """``Rz(yaw) @ Ry(pitch) @ Rx(roll)``, shape (n, 3, 3); angles in rad (:func:`~trialproc.imu.kinematics.euler_to_matrix`)."""
+    """``Rz(yaw) @ Ry(pitch) @ Rx(roll)``, shape (n, 3, 3); angles in rad.
+
+    The same as :func:`~trialproc.imu.kinematics.euler_to_matrix`.
+    """
     return euler_to_matrix(roll, pitch, yaw)
 
 

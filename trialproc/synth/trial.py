@@ -246,7 +246,8 @@ def generate_trial(cfg: SynthConfig) -> SynthTrial:
         # a knock: a linear rise from the instant of contact, then an exponential decay
         dt_hit = t_xdev - (hit - cx.offset_s) / cx.rate
         rise, decay = _SPIKE["rise_s"], _SPIKE["decay_s"]
-        pulse = np.where(dt_hit < 0, 0.0, np.where(dt_hit < rise, dt_hit / rise, np.exp(-np.clip(dt_hit - rise, 0, None) / decay)))
+        pulse = np.where(dt_hit < 0, 0.0,
+                         np.where(dt_hit < rise, dt_hit / rise, np.exp(-np.clip(dt_hit - rise, 0, None) / decay)))
         person_cols["acc_x"] = person_cols["acc_x"] + _SPIKE["amplitude"] * pulse
     r_ref = r_ankle + np.array([0.0, 0.5, 0.0])
     _, om_r, a_r = pendulum_point_motion(R_enu_from_ship=R, omega_ship=om, omega_dot_ship=omd, a_ref_enu=a_cg,
@@ -379,6 +380,6 @@ def camera_scenes(trial: SynthTrial, cam: CameraTruth, *, start: int = 0, stop: 
                     continue
                 r_px = max(1.8, 2.0 * f * LED_RADIUS_M / depth[j])
                 per[idx].append((name, Blob(x, y, r_px, 210.0, float(lit[idx]), float(v[j, 0]), float(v[j, 1]))))
-        for i, kk in enumerate(k):
+        for i in range(len(k)):
             blobs = tuple(b for _, b in per[i])
             yield FieldScene(float(t_dev[i]), blobs), {nm: (b.x, b.y, b.exposure) for nm, b in per[i]}

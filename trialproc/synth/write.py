@@ -96,7 +96,8 @@ def _manifest(trial: SynthTrial, files: dict[str, Any]) -> str:
               f'  {{ name = "wand_home", position_m = {_toml_vec(np.round(wand_home(c), 6))}, sigma_m = 0.003, '
               f"t_s = {trial.timeline.wand[0] + 0.5} }},",
               "]",
-              "", "[processing]", f"band_hz = [{max(0.05, round(2.0 / c.duration_s, 3))}, 2.0]", 'filter = "ideal"', "filter_order = 4", "",
+              "", "[processing]", f"band_hz = [{max(0.05, round(2.0 / c.duration_s, 3))}, 2.0]", 'filter = "ideal"',
+              "filter_order = 4", "",
               "[model]", "wn = 2.02", "zeta = 1.06", "ff_kp_frac = 0.30", "ff_kd_frac = 0.95",
               'observer = "combined"', 'alpha_ref = "zero"', "identify = true", "delay_s = 0.0", "",
               "[mii]", "mu = 0.7", "b_over_h = 0.25", "d_over_h = 0.17", "",
