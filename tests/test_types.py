@@ -3,8 +3,8 @@ import pandas as pd
 import pytest
 
 from trialproc.errors import ParameterError
-from trialproc.types import ClockMap, DamageCounter, Stream
 from trialproc.testing import check_stream_contract
+from trialproc.types import ClockMap, DamageCounter, Stream
 
 
 def test_stream_rejects_non_increasing_time():
