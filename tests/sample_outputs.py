@@ -124,6 +124,10 @@ ACCEPTED: dict[str, str] = {
     "summary.json:deck_motion.filter_order": "issue 14: processing.filter_order reaches the filter and is reported",
     "summary.json:ingest_imu.imus.*.gaps": "issue 14: the report shows the ingest stage's gap count, not its own",
     "summary.json:ingest_imu.imus.*.longest_step_s": "the same",
+    "report.html:sections.1": "issue 18: the summary badge is the worst of all sections (was ok beside warn and "
+                              "fail sections), as docs/report.md promises",
+    "report.html:sections.8": "issue 18: the MII section is graded on the rate and its Graham risk level (extreme, "
+                              "5/min; fail from 3/min, STANAG 4154 limit 1/min), no longer info",
 }
 
 #: JSON outputs compared in full, except the dotted paths in ``_JSON_DROP``

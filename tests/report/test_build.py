@@ -215,7 +215,81 @@ def test_mii_section(full_report):
     texts = _svg_texts(sec.figures[0].svg)
     assert "probable" in texts and "possible" in texts and "serious" not in texts  # thresholds up to the data
     assert "Graham, any mode" in texts and "boccadamo rice" in texts
-    assert any("0.4 MII per minute" in p for p in sec.paragraphs)
+    assert any("Graham's rigid-body estimate: 0.4 MII/min" in p for p in sec.paragraphs)
+    assert sec.status == "ok"  # 0.4/min is under STANAG 4154's 1/min
+
+
+@pytest.mark.parametrize(("rate", "risk", "verdict"), [
+    (0.4, "possible", "ok"), (1.0, "probable", "ok"), (1.2, "probable", "warn"), (2.5, "serious", "warn"),
+    (3.0, "severe", "fail"), (5.0, "extreme", "fail")])
+def test_mii_section_and_summary_carry_the_risk_level(full_inputs, rate, risk, verdict):
+    mii = {**full_inputs.summary["mii"], "graham_per_minute": rate, "graham_risk": risk}
+    r = dataclasses.replace(full_inputs, summary={**full_inputs.summary, "mii": mii}, streams={})
+    sec = motion.build_mii_section(r)
+    assert sec.status == verdict
+    text = next(p for p in sec.paragraphs if p.startswith("Graham's rigid-body estimate"))
+    assert f"{format_value(rate, 3)} MII/min, Graham (1990) risk level {risk} (thesis Table 2.7)" in text
+    assert "ok up to 1/min (NATO STANAG 4154, thesis Table 1.4), fail from 3/min" in text
+    check = {c[0]: c for c in assess_trial(r)}["MII rate (Graham)"]
+    assert check[2] == verdict and check[3] == "Motion Induced Interruptions" and risk in check[1]
+
+
+def test_mii_thresholds_are_the_criteria_modules():
+    from trialproc.validation.criteria import PERSONNEL_LIMITS, RISK_LEVELS
+
+    assert motion.MII_OK_PER_MIN == PERSONNEL_LIMITS["stanag4154"]["mii"]["limit"]
+    assert motion.MII_FAIL_PER_MIN == next(lim for _, name, lim in RISK_LEVELS if name == "severe")
+
+
+def test_mii_without_a_graham_rate_is_not_judged(full_inputs):
+    mii = {k: v for k, v in full_inputs.summary["mii"].items() if k != "graham_per_minute"}
+    r = dataclasses.replace(full_inputs, summary={**full_inputs.summary, "mii": mii}, streams={})
+    assert motion.build_mii_section(r).status == "info"
+    assert "MII rate (Graham)" not in {c[0] for c in assess_trial(r)}
+    assert motion.mii_verdict({"graham_per_minute": float("nan")}) == ("info", "no MII rate from the mii stage")
+
+
+def _linked(section) -> list[str]:
+    from trialproc.report.html import Link
+
+    return [x.section for p in section.paragraphs if not isinstance(p, str) for x in p if isinstance(x, Link)]
+
+
+def test_summary_badge_is_the_worst_section_and_links_to_it(full_report):
+    summary, others = full_report.sections[0], full_report.sections[1:]
+    worst = worst_status(s.status for s in others)
+    assert summary.status == worst == "warn"
+    assert _linked(summary) == [s.title for s in others if s.status == worst]
+    doc = render_html(full_report)
+    assert "Verdict: warn, the worst of the sections&#x27; verdicts, set by " in doc
+    assert '<a href="#data-quality">Data quality</a>' in doc and 'id="data-quality"' in doc
+    # each check names its section with a link to it
+    checks = [t for t in summary.tables if t.columns[0] == "check"][0]
+    assert {c[3].section for c in checks.rows} <= {s.title for s in others}
+
+
+def test_summary_warns_when_only_a_section_does(full_inputs):
+    # clean IMUs: every at-a-glance check is ok, but a dropped video frame makes Data quality warn
+    imus = {k: {**v, "gaps": 0, "damage": {"good": 10, "damaged": 0, "kinds": {}}}
+            for k, v in full_inputs.summary["ingest_imu"]["imus"].items()}
+    summ = {k: v for k, v in full_inputs.summary.items() if k not in ("mii",)}
+    r = dataclasses.replace(full_inputs, summary={**summ, "ingest_imu": {"imus": imus}}, streams={})
+    assert {c[2] for c in assess_trial(r)} <= {"ok", "info"}
+    rep = build_report(r)
+    assert _section(rep, "Data quality").status == "warn" and rep.sections[0].status == "warn"
+    assert _linked(rep.sections[0]) == ["Data quality"]
+    # built alone, the summary builds the other sections itself and says the same
+    alone = build_summary_section(r)
+    assert alone.status == "warn" and _linked(alone) == ["Data quality"]
+
+
+def test_any_damaged_imu_unit_warns_and_more_than_5_percent_fails(full_inputs):
+    def verdict(bad: int, good: int) -> str:
+        imus = {"ship": {"damage": {"good": good, "damaged": bad}}}
+        r = dataclasses.replace(full_inputs, summary={"ingest_imu": {"imus": imus}})
+        return {c[0]: c for c in assess_trial(r)}["IMU data damaged"][2]
+
+    assert [verdict(0, 100), verdict(1, 999), verdict(5, 95), verdict(6, 94)] == ["ok", "warn", "warn", "fail"]
 
 
 def test_verdict_functions():

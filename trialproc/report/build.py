@@ -9,13 +9,13 @@ check, each with the figure it rests on.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from ._common import DEG, ReportInputs, format_value, grade, worst_status
 from .cameras import MTX_DYNAMIC_ACCURACY_RAD, build_imu_video_section, build_orientation_section
-from .html import ReportData, Section, Table, render_html
-from .motion import build_alpha_section, build_mii_section, build_ship_section
+from .html import Cell, Link, ReportData, Section, Table, render_html
+from .motion import build_alpha_section, build_mii_section, build_ship_section, mii_verdict
 from .quality import FIELD_S, build_quality_section, build_sync_section
 
 __all__ = ["ReportInputs", "build_report", "render_report", "build_summary_section", "assess_trial",
@@ -29,8 +29,9 @@ def _damage_check(r: ReportInputs) -> list[str] | None:
     good = sum(int(i.get("damage", {}).get("good", 0) or 0) for i in imus.values())
     bad = sum(int(i.get("damage", {}).get("damaged", 0) or 0) for i in imus.values())
     share = bad / (good + bad) if good + bad else 0.0
+    # any damage warns (it is recovered, but the log is not clean), more than 5 % fails (docs/report.md)
     return ["IMU data damaged", f"{bad} of {good + bad} units ({format_value(100 * share, 3)} %)", "ok" if bad == 0
-            else grade(share, 0.01, 0.05), "Data quality"]
+            else grade(share, 0.0, 0.05), "Data quality"]
 
 
 def _sync_check(r: ReportInputs) -> list[str] | None:
@@ -81,7 +82,16 @@ def _model_check(r: ReportInputs) -> list[str] | None:
             "Measured against simulated sway"]
 
 
-_CHECKS = (_damage_check, _sync_check, _calibration_check, _stability_check, _imu_video_check, _model_check)
+def _mii_check(r: ReportInputs) -> list[str] | None:
+    mii = r.summary.get("mii") or {}
+    if not mii.get("table") or mii.get("graham_per_minute") is None:
+        return None
+    status, text = mii_verdict(mii)
+    return ["MII rate (Graham)", text, status, "Motion Induced Interruptions"]
+
+
+_CHECKS = (_damage_check, _sync_check, _calibration_check, _stability_check, _imu_video_check, _mii_check,
+           _model_check)
 
 
 def assess_trial(r: ReportInputs) -> list[list[str]]:
@@ -91,13 +101,47 @@ def assess_trial(r: ReportInputs) -> list[list[str]]:
     uncertainty (ok up to 5 ms, warn up to one field, 20 ms), reprojection RMS
     (ok up to 1 px, warn up to 2 px), camera stability (fail if one moved), IMU
     against video (ok up to the MTx dynamic accuracy, 2 deg RMS, thesis Table
-    5.4, warn up to twice that). The model fit is shown, not judged.
+    5.4, warn up to twice that), the MII rate (:func:`trialproc.report.motion.mii_verdict`:
+    ok up to STANAG 4154's 1/min, fail from Graham's severe level, 3/min). The
+    model fit is shown, not judged. The last cell of a row is the title of the
+    section that shows the check.
     """
     return [row for check in _CHECKS if (row := check(r)) is not None]
 
 
-def build_summary_section(r: ReportInputs) -> Section:
-    """Trial summary: the at-a-glance verdicts, the trial, subject and ship, and which stages ran."""
+def _verdict_paragraph(status: str, sections: Sequence[Section]) -> list[Cell]:
+    """``Verdict: warn, the worst of the sections, set by <Data quality> and <Ship motion>.`` with links."""
+    if status == "info":
+        return ["Verdict: info, no section has anything to judge."]
+    worst = [s for s in sections if s.status == status]
+    parts: list[Cell] = [f"Verdict: {status}, the worst of the sections' verdicts, set by "]
+    for k, s in enumerate(worst):
+        if k:
+            parts.append(" and " if k == len(worst) - 1 else ", ")
+        parts.append(Link(s.title, s.title))
+    parts.append(". Each section states its thresholds and their sources.")
+    return parts
+
+
+def build_summary_section(r: ReportInputs, sections: Sequence[Section] | None = None) -> Section:
+    """Trial summary: the verdict, the at-a-glance checks, the trial, subject and ship, and which stages ran.
+
+    Parameters
+    ----------
+    r : ReportInputs
+        What ``out/`` holds.
+    sections : sequence of Section, optional
+        The other sections of the page, already built (:func:`build_report` passes
+        them); built here from :data:`SECTION_BUILDERS` when not given.
+
+    Returns
+    -------
+    Section
+        Its badge is the worst verdict of every section and every check; its first
+        paragraph names the sections that set it, each a link to it.
+    """
+    if sections is None:
+        sections = [s for b in SECTION_BUILDERS[1:] if (s := b(r)) is not None]
     m = r.manifest
     subj, ship, trial = m.get("subject", {}), m.get("ship", {}), m.get("trial", {})
     checks = assess_trial(r)
@@ -113,16 +157,23 @@ def build_summary_section(r: ReportInputs) -> Section:
     stages: dict[str, Any] = r.summary.get("_run", {}).get("stages", {})
     # by name: the same page whether the stages' summaries come from the run or from summary.json
     st_rows = [[k, v.get("status", ""), v.get("reason", "") or ""] for k, v in sorted(stages.items())]
+    titles = {s.title for s in sections}
     tables = []
     if checks:
-        tables.append(Table(["check", "value", "verdict", "details in"], checks,
+        check_rows: list[list[Cell]] = [[*c[:3], Link(c[3], c[3]) if c[3] in titles else c[3]] for c in checks]
+        tables.append(Table(["check", "value", "verdict", "details in"], check_rows,
                             "ok / warn / fail as the thresholds in each section say; a missing row is a check the "
                             "trial has no data for."))
     tables.append(Table(["item", "value"], rows))
     if st_rows:
         tables.append(Table(["stage", "status", "note"], st_rows, "what ran; a skipped stage leaves its section out"))
-    paras = [str(trial["notes"])] if trial.get("notes") else []
-    return Section("Trial summary", paras, tables, status=worst_status(c[2] for c in checks))
+    # the worst of the sections (each grades its own checks) and of the checks (a check may rest on a summary
+    # whose section the trial lacks)
+    status = worst_status([*(s.status for s in sections), *(c[2] for c in checks)])
+    paras: list[str | Sequence[Cell]] = [_verdict_paragraph(status, sections)]
+    if trial.get("notes"):
+        paras.append(str(trial["notes"]))
+    return Section("Trial summary", paras, tables, status=status)
 
 
 #: section builders in page order
@@ -143,10 +194,12 @@ def build_report(r: ReportInputs) -> ReportData:
     Returns
     -------
     ReportData
-        The sections that have data, in :data:`SECTION_BUILDERS` order; render with
+        The sections that have data, in :data:`SECTION_BUILDERS` order (the summary,
+        first, is built last: its verdict is the worst of the others); render with
         :func:`trialproc.report.html.render_html`.
     """
-    sections = [s for b in SECTION_BUILDERS if (s := b(r)) is not None]
+    others = [s for b in SECTION_BUILDERS[1:] if (s := b(r)) is not None]
+    sections = [build_summary_section(r, others), *others]
     return ReportData(f"trialproc validation report: {r.trial_id}", "sea-trial motion, synchronisation, "
                       "orientation and the postural model against the measured crew member", sections,
                       f"trialproc {r.version}")

@@ -11,7 +11,19 @@ import html
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-__all__ = ["Figure", "Table", "Section", "ReportData", "render_html"]
+__all__ = ["Link", "Figure", "Table", "Section", "ReportData", "render_html", "anchor"]
+
+
+@dataclass(frozen=True)
+class Link:
+    """A link to a section of the same page: ``text`` shown, ``section`` the title of the section it opens."""
+
+    text: str
+    section: str
+
+
+#: a table cell or a paragraph fragment: plain text or a link to a section
+Cell = str | Link
 
 
 @dataclass(frozen=True)
@@ -28,7 +40,7 @@ class Table:
     """A small table: header and rows of already formatted cells."""
 
     columns: Sequence[str]
-    rows: Sequence[Sequence[str]]
+    rows: Sequence[Sequence[Cell]]
     caption: str = ""
 
 
@@ -37,7 +49,8 @@ class Section:
     """One part of the report."""
 
     title: str
-    paragraphs: Sequence[str] = ()
+    #: each paragraph is a text, or a sequence of texts and links shown one after the other
+    paragraphs: Sequence[str | Sequence[Cell]] = ()
     tables: Sequence[Table] = ()
     figures: Sequence[Figure] = ()
     status: str = "info"  # "ok" | "warn" | "fail" | "info"
@@ -74,7 +87,18 @@ footer{font-size:11px;color:#777;padding:0 32px 24px}
 _VERDICTS = ("ok", "warn", "fail")
 
 
+def _link(link: Link) -> str:
+    return f'<a href="#{anchor(link.section)}">{html.escape(link.text)}</a>'
+
+
+def _paragraph(p: str | Sequence[Cell]) -> str:
+    parts = [p] if isinstance(p, str) else p
+    return "<p>" + "".join(_link(x) if isinstance(x, Link) else html.escape(x) for x in parts) + "</p>"
+
+
 def _cell(c: object) -> str:
+    if isinstance(c, Link):
+        return f"<td>{_link(c)}</td>"
     text = html.escape(str(c))
     # a verdict cell gets the section badge's colour, so a table of checks reads at a glance
     return f'<td><span class="badge {text}">{text}</span></td>' if text in _VERDICTS else f"<td>{text}</td>"
@@ -87,7 +111,8 @@ def _table(t: Table) -> str:
     return f"<table>{cap}<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
 
 
-def _anchor(title: str) -> str:
+def anchor(title: str) -> str:
+    """The ``id`` of a section's element on the page, from its title (``Ship motion`` -> ``ship-motion``)."""
     return "".join(ch if ch.isalnum() else "-" for ch in title.lower()).strip("-")
 
 
@@ -105,20 +130,20 @@ def render_html(data: ReportData) -> str:
         One self-contained document: CSS inline, figures as inline SVG, no script
         and no reference to anything outside the file. Figures are numbered in page order.
     """
-    nav = "".join(f'<a href="#{_anchor(s.title)}">{html.escape(s.title)}<span class="dot {s.status}"></span></a>'
+    nav = "".join(f'<a href="#{anchor(s.title)}">{html.escape(s.title)}<span class="dot {s.status}"></span></a>'
                   for s in data.sections)
     parts = []
     n_fig = 0
     for s in data.sections:
         body = [f'<h2>{html.escape(s.title)}<span class="badge {s.status}">{s.status}</span></h2>']
-        body += [f"<p>{html.escape(p)}</p>" for p in s.paragraphs]
+        body += [_paragraph(p) for p in s.paragraphs]
         body += [_table(t) for t in s.tables]
         for f in s.figures:
             fid = f' id="{html.escape(f.id)}"' if f.id else ""
             n_fig += 1
             body.append(f'<figure class="plot"{fid}>{f.svg}<figcaption><b>Figure {n_fig}.</b> '
                         f'{html.escape(f.caption)}</figcaption></figure>')
-        parts.append(f'<section id="{_anchor(s.title)}">' + "".join(body) + "</section>")
+        parts.append(f'<section id="{anchor(s.title)}">' + "".join(body) + "</section>")
     return (
         "<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\">"
         f"<title>{html.escape(data.title)}</title><style>{_CSS}</style></head><body>"

@@ -20,7 +20,15 @@ from ._common import DEG, ReportInputs, format_value, resample_onto, sample_step
 from .figures import Line, Panel, panels_svg
 from .html import Figure, Section, Table
 
-__all__ = ["build_ship_section", "build_alpha_section", "build_mii_section", "criteria_rows"]
+__all__ = ["build_ship_section", "build_alpha_section", "build_mii_section", "criteria_rows", "mii_verdict",
+           "MII_OK_PER_MIN", "MII_FAIL_PER_MIN"]
+
+#: MII rate up to which the MII verdict is ``ok``, 1/min: NATO STANAG 4154's personnel limit (Stevens & Parsons
+#: 2002, thesis Table 1.4; :data:`trialproc.validation.criteria.PERSONNEL_LIMITS`)
+MII_OK_PER_MIN = 1.0
+#: MII rate from which the verdict is ``fail``, 1/min: Graham's (1990) "severe" risk level (thesis Table 2.7;
+#: :data:`trialproc.validation.criteria.RISK_LEVELS`), "extreme" from 5/min
+MII_FAIL_PER_MIN = 3.0
 
 #: lags drawn in the cross-correlation figure, s (the stage's peak search may be narrower)
 _XCORR_SPAN_S = 5.0
@@ -263,6 +271,40 @@ def build_alpha_section(r: ReportInputs) -> Section | None:
     return Section("Measured against simulated sway", paras, tables, figs)
 
 
+def mii_verdict(mii: Mapping[str, Any]) -> tuple[str, str]:
+    """The verdict on the MII rate of a trial, and the sentence that states it with its thresholds.
+
+    From the ``mii`` stage's ``graham_per_minute`` (Graham's estimators merged) and
+    ``graham_risk`` (its Graham 1990 risk level, thesis Table 2.7): ``ok`` up to
+    :data:`MII_OK_PER_MIN` (1 MII/min, the NATO STANAG 4154 personnel limit, thesis
+    Table 1.4), ``warn`` above it and at the "serious" level, ``fail`` from
+    :data:`MII_FAIL_PER_MIN` (3 MII/min, Graham's "severe"; "extreme" from 5).
+    ``info`` when the stage gave no rate.
+
+    Parameters
+    ----------
+    mii : Mapping
+        ``summary["mii"]``.
+
+    Returns
+    -------
+    status : str
+        ``ok``, ``warn``, ``fail`` or ``info``.
+    text : str
+        The rate, its risk level and the thresholds with their sources.
+    """
+    rate = mii.get("graham_per_minute")
+    if rate is None or not np.isfinite(float(rate)):
+        return "info", "no MII rate from the mii stage"
+    rate = float(rate)
+    risk = str(mii.get("graham_risk") or "") or "not rated"
+    status = "ok" if rate <= MII_OK_PER_MIN else ("warn" if rate < MII_FAIL_PER_MIN else "fail")
+    text = (f"{format_value(rate, 3)} MII/min, Graham (1990) risk level {risk} (thesis Table 2.7); ok up to "
+            f"{format_value(MII_OK_PER_MIN)}/min (NATO STANAG 4154, thesis Table 1.4), fail from "
+            f"{format_value(MII_FAIL_PER_MIN)}/min (Graham's severe level)")
+    return status, text
+
+
 def build_mii_section(r: ReportInputs) -> Section | None:
     """Motion induced interruptions: each model and estimator's rate and Graham's risk level.
 
@@ -276,9 +318,10 @@ def build_mii_section(r: ReportInputs) -> Section | None:
     table = mii["table"]
     rows = [[e["model"], e["estimator"], str(e["count"]), format_value(e["per_minute"], 3), e.get("risk", "")]
             for e in table]
+    status, verdict = mii_verdict(mii)
     paras = list(mii.get("notes", []))
     if mii.get("graham_per_minute") is not None:
-        paras.append(f"Graham's rigid-body estimate: {format_value(mii['graham_per_minute'], 3)} MII per minute.")
+        paras.append(f"Graham's rigid-body estimate: {verdict}.")
     comp = mii.get("comparison") or {}
     obs = comp.get("observed") or {}
     if mii.get("observed") is not None:
@@ -301,7 +344,8 @@ def build_mii_section(r: ReportInputs) -> Section | None:
                              for k, v in pred.items()],
                             f"Predicted against observed interruptions, matched within "
                             f"{format_value(comp.get('match_window_s'))} s."))
-    return Section("Motion Induced Interruptions", paras, tables, [_mii_figure(labels, np.asarray(rates))])
+    return Section("Motion Induced Interruptions", paras, tables, [_mii_figure(labels, np.asarray(rates))],
+                   status=status)
 
 
 def _mii_figure(labels: list[str], rates: NDArray[np.float64]) -> Figure:
