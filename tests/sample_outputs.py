@@ -128,6 +128,8 @@ ACCEPTED: dict[str, str] = {
                               "fail sections), as docs/report.md promises",
     "report.html:sections.8": "issue 18: the MII section is graded on the rate and its Graham risk level (extreme, "
                               "5/min; fail from 3/min, STANAG 4154 limit 1/min), no longer info",
+    "summary.json:deck_motion.bridged_share": "issue 17: the share of deck samples resting on short gaps bridged "
+                                             "by interpolation (0 for the gap-free sample trial)",
 }
 
 #: JSON outputs compared in full, except the dotted paths in ``_JSON_DROP``

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from trialproc.errors import InputError, ParameterError
-from trialproc.filters import bandpass, find_gaps, finite_runs, ideal_filter, lowpass
+from trialproc.filters import bandpass, bridge_gaps, bridged_mask, find_gaps, finite_runs, ideal_filter, lowpass
 from trialproc.types import Stream
 
 FS = 100.0
@@ -94,7 +94,7 @@ def test_gaps_split_segments_and_short_ones_are_counted(caplog):
     t = np.arange(0, 60, 1 / FS)
     x = np.sin(2 * np.pi * 0.5 * t) + 0.3 * np.sin(2 * np.pi * 8 * t)
     x[2000:2010] = np.nan  # a NaN run at 20 s
-    x[5800:5810] = np.nan  # leaves a 1.9 s tail, shorter than 1 / 0.05 Hz = 20 s
+    x[5890:5900] = np.nan  # leaves a 1 s tail, shorter than half a period of 0.4 Hz (1.25 s)
     t = t.copy()
     t[3000:] += 5.0  # a time gap of 5 s at 30 s
     s = _stream(t, a=x, b=np.ones_like(t))
@@ -104,18 +104,19 @@ def test_gaps_split_segments_and_short_ones_are_counted(caplog):
     f = y.meta["filter"]
     assert f["min_samples"] == 250
     assert f["damage"]["kinds"]["short_segment"]["count"] == 1
-    assert f["damage"]["kinds"]["short_segment"]["first_offset"] == 5810
+    assert f["damage"]["kinds"]["short_segment"]["first_offset"] == 5900
+    assert "bridged" not in f  # 10 missing samples are more than the 5 bridged by default
     a = y.column("a")
-    assert np.isnan(a[2000:2010]).all() and np.isnan(a[5810:]).all()
-    assert np.isfinite(a[:2000]).all() and np.isfinite(a[2010:5800]).all()
+    assert np.isnan(a[2000:2010]).all() and np.isnan(a[5890:]).all()
+    assert np.isfinite(a[:2000]).all() and np.isfinite(a[2010:5890]).all()
     np.testing.assert_array_equal(y.column("b"), np.ones_like(t))  # untouched column
     # NaNs were not interpolated: segments are filtered separately, each close to the 0.5 Hz part
     truth = np.sin(2 * np.pi * 0.5 * (np.arange(0, 60, 1 / FS)))
     assert np.abs(a[100:1900] - truth[100:1900]).max() < 0.05
-    msg = r"test: 1 segment\(s\) shorter than 250 samples left NaN \(first at sample 5810\)"
+    msg = r"test: 1 segment\(s\) shorter than 125 samples left NaN \(first at sample 5900\)"
     with pytest.raises(InputError, match=msg):
         bandpass(s, low_hz=0.4, high_hz=2.0, columns=["a"], strict=True)
-    assert finite_runs(t, x) == [(0, 2000), (2010, 3000), (3000, 5800), (5810, 6000)]
+    assert finite_runs(t, x) == [(0, 2000), (2010, 3000), (3000, 5890), (5900, 6000)]
 
 
 def test_uneven_steps_are_counted_not_hidden(caplog):
@@ -239,3 +240,107 @@ def test_find_gaps_counts_steps_over_the_factor():
     assert find_gaps(t_two) == (2, pytest.approx(0.21))
     assert find_gaps(t_two, factor=3.0) == (1, pytest.approx(0.21))
     assert find_gaps([0.0, 1.0]) == (0, 0.0)
+
+
+def _lossy(t, x, n_lost, seed):
+    """Drop ``n_lost`` isolated samples (at least two kept between, none at the ends)."""
+    rng = np.random.default_rng(seed)
+    drop = rng.choice(np.arange(10, t.size - 10, 3), n_lost, replace=False)
+    keep = np.setdiff1d(np.arange(t.size), drop)
+    return keep, _stream(t[keep], a=x[keep])
+
+
+@pytest.mark.parametrize("method", ["ideal", "butterworth"])
+def test_isolated_lost_samples_are_bridged_not_spread(method):
+    t = np.arange(0, 24, 1 / FS)  # the sample trial's length: 2400 samples, a band from 0.083 Hz
+    x = np.sin(2 * np.pi * 0.5 * t + 0.2) + 0.4 * np.sin(2 * np.pi * 1.3 * t) + 0.2 * np.sin(2 * np.pi * 6 * t)
+    ref = bandpass(_stream(t, a=x), low_hz=0.083, high_hz=2.0, method=method).column("a")
+    keep, s = _lossy(t, x, 48, seed=5)  # 2 % lost, one sample each
+    y = bandpass(s, low_hz=0.083, high_hz=2.0, method=method)
+    a = y.column("a")
+    assert np.isfinite(a).all()
+    flagged = bridged_mask(y)
+    info = y.meta["filter"]["bridged"]
+    assert info["gaps"] == 48 and info["samples"] == 48 and info["max_gap_samples"] == 5
+    assert flagged.sum() == 96  # the two neighbours of each lost sample
+    # a linear bridge of one 10 ms sample errs by at most (2 pi f dt)^2 / 8 of the 6 Hz component (0.2):
+    # 7e-3 at the gap, spread thin by the filter, whose 6 Hz is in the stop band anyway
+    err = np.abs(a - ref[keep])
+    assert err.max() < 2e-3
+    assert err[~flagged].max() < 2e-3
+
+
+def test_bridged_nan_rows_get_filtered_values():
+    t = np.arange(0, 24, 1 / FS)
+    x = np.sin(2 * np.pi * 0.5 * t)
+    ref = bandpass(_stream(t, a=x), low_hz=0.083, high_hz=2.0).column("a")
+    x2 = x.copy()
+    x2[[300, 1200, 1201, 1202]] = np.nan
+    y = bandpass(_stream(t, a=x2), low_hz=0.083, high_hz=2.0)
+    np.testing.assert_allclose(y.column("a"), ref, atol=2e-4)
+    assert np.flatnonzero(bridged_mask(y)).tolist() == [299, 300, 301, 1199, 1200, 1201, 1202, 1203]
+    # max_gap_samples=0: no bridge; 3 s before the first NaN is less than half a period of 0.083 Hz (6 s)
+    z = bandpass(_stream(t, a=x2), low_hz=0.083, high_hz=2.0, max_gap_samples=0)
+    assert "bridged" not in z.meta["filter"]
+    kinds = z.meta["filter"]["damage"]["kinds"]
+    assert kinds["short_segment"]["count"] == 1 and kinds["reflected_segment"]["count"] == 2
+    a = z.column("a")
+    assert np.isnan(a[:301]).all() and np.isnan(a[1200:1203]).all()
+    assert np.isfinite(a[301:1200]).all() and np.isfinite(a[1203:]).all()
+
+
+def test_a_one_second_gap_leaves_both_sides_valid():
+    t = np.arange(0, 24, 1 / FS)
+    x = np.cos(2 * np.pi * 0.5 * t) + 0.3 * np.cos(2 * np.pi * 5 * t)
+    keep = np.r_[0:800, 900:2400]  # 1 s lost at 8 s: 8 s before, 15 s after; one period of 0.083 Hz is 12 s
+    s = _stream(t[keep], a=x[keep])
+    y = bandpass(s, low_hz=0.083, high_hz=2.0)
+    a = y.column("a")
+    assert np.isfinite(a).all()
+    kinds = y.meta["filter"]["damage"]["kinds"]
+    assert kinds["reflected_segment"] == {"count": 1, "first_offset": 0, "unit": "sample"}
+    assert "bridged" not in y.meta["filter"]  # 100 missing samples: split, not bridged
+    # each side is filtered on its own: exactly what the filter makes of that side alone
+    before = ideal_filter(x[:800], fs_hz=FS, low_hz=0.083, high_hz=2.0, edge="reflect")
+    after = ideal_filter(x[900:], fs_hz=FS, low_hz=0.083, high_hz=2.0)
+    np.testing.assert_allclose(a[:800], before, atol=1e-12)
+    np.testing.assert_allclose(a[800:], after, atol=1e-12)
+    # cosines of whole periods in 8 s are nearly periodic on the mirror extension (which repeats the end
+    # samples, half a step off the cosine's symmetry): the 0.5 Hz part within 2 % at the ends, 0.3 % inside
+    err = np.abs(a[:800] - np.cos(2 * np.pi * 0.5 * t[:800]))
+    assert err.max() < 0.02 and err[200:600].max() < 3e-3
+    # Butterworth: 5 s or more from the gap and the record's ends, within 2 % of the amplitude of the gap-free result
+    ref = bandpass(_stream(t, a=x), low_hz=0.3, high_hz=2.0, method="butterworth").column("a")
+    b = bandpass(s, low_hz=0.3, high_hz=2.0, method="butterworth").column("a")
+    assert np.isfinite(b).all()
+    far = (np.abs(t[keep] - 8.5) > 5.0) & (t[keep] > 5.0) & (t[keep] < 19.0)
+    assert np.abs(b[far] - ref[keep][far]).max() < 0.02
+
+
+def test_bridge_gaps_inserts_the_missing_samples():
+    t = np.arange(20) / FS
+    x = 2.0 * t + 1.0
+    keep = np.r_[0:5, 8:12, 13:20]  # 3 then 1 samples lost
+    x2 = x[keep].copy()
+    x2[14] = np.nan  # one NaN row (input position 14: t = 0.18)
+    br = bridge_gaps(t[keep], x2, max_samples=3)
+    np.testing.assert_allclose(br.t, t, atol=1e-12)
+    np.testing.assert_allclose(br.x, x, atol=1e-12)  # linear in time: exact for a line
+    assert br.n_gaps == 3
+    np.testing.assert_array_equal(br.t[br.index], t[keep])
+    assert np.flatnonzero(br.filled).tolist() == [5, 6, 7, 12, 18]
+    assert np.flatnonzero(br.flagged()).tolist() == [4, 5, 8, 9, 13, 14, 15]  # input positions
+    # a gap longer than max_samples, at an end, or not a whole number of steps is left alone
+    t3 = np.r_[t[:10], t[10:] + 0.0151]
+    x3 = x.copy()
+    x3[0] = np.nan
+    br = bridge_gaps(t3, x3, max_samples=2)
+    assert br.n_gaps == 0 and br.t.size == 20 and np.isnan(br.x[0])
+    assert bridge_gaps(t[keep], x[keep], max_samples=2).n_gaps == 1  # only the 1-sample gap
+
+
+def test_bad_max_gap_samples_is_named():
+    s = _stream(np.arange(100) / FS, a=np.zeros(100))
+    for bad in (-1, 2.5, True):
+        with pytest.raises(ParameterError, match="max_gap_samples"):
+            bandpass(s, low_hz=1.0, high_hz=5.0, max_gap_samples=bad)  # type: ignore[arg-type]

@@ -24,19 +24,31 @@ Two methods:
     order doubles.
 
 Gaps: MATLAB's ``idealfilter`` resamples a non-uniform series and
-interpolates NaNs. trialproc does not: a NaN in a column or a jump in time
-larger than 1.5 sampling intervals splits the record into segments that are
-filtered separately; smaller steps more than 5 % off the median are counted
+interpolates NaNs. trialproc bridges only short gaps: a gap of at most
+``max_gap_samples`` missing samples (default 5: a lost packet or a few), either
+NaN rows or a jump in time of a whole number of steps, is filled by linear
+interpolation in time before filtering (:func:`bridge_gaps`); the output keeps
+the input's index (a sample that was NaN gets its interpolated, filtered
+value) and ``meta["filter"]["bridged"]`` names the output samples that rest on
+bridged input (:func:`bridged_mask`). Any longer gap, a NaN run or a jump in
+time larger than 1.5 sampling intervals, splits the record into segments that
+are filtered separately; smaller steps more than 5 % off the median are counted
 as ``uneven_step`` damage and filtered as if uniform. Segments shorter than ``min_samples`` (default: one
 period of the lowest pass frequency for ``"ideal"``, the sosfiltfilt pad
 length for ``"butterworth"``) are left NaN and counted in
-``meta["filter"]["damage"]``; with ``strict=True`` they raise instead.
+``meta["filter"]["damage"]``; with ``strict=True`` they raise instead. One
+exception for ``"ideal"`` with the default ``min_samples``: a segment of at
+least half a period of ``low_hz`` is filtered on its mirror extension (as
+``edge="reflect"``, whose bin spacing ``fs/2n`` still resolves ``low_hz``) and
+counted as ``reflected_segment``, so that a gap does not cost a neighbouring
+stretch of less than one period.
 """
 
 from __future__ import annotations
 
 import logging
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -47,7 +59,8 @@ from ._check import check_option, check_positive
 from .errors import InputError, ParameterError
 from .types import DamageCounter, Stream
 
-__all__ = ["bandpass", "lowpass", "ideal_filter", "sample_rate", "finite_runs", "find_gaps"]
+__all__ = ["bandpass", "lowpass", "ideal_filter", "sample_rate", "finite_runs", "find_gaps", "Bridge", "bridge_gaps",
+           "bridged_mask", "DEFAULT_MAX_GAP_SAMPLES"]
 
 log = logging.getLogger(__name__)
 
@@ -55,6 +68,9 @@ Array = NDArray[np.float64]
 
 _METHODS = ("ideal", "butterworth")
 _EDGES = ("periodic", "reflect")
+
+#: the longest gap bridged by interpolation by default, in missing samples
+DEFAULT_MAX_GAP_SAMPLES = 5
 
 
 def sample_rate(t: Any) -> float:
@@ -134,6 +150,140 @@ def find_gaps(t: Any, *, factor: float = 1.5) -> tuple[int, float]:
         return 0, 0.0
     d = np.diff(tt)
     return int(np.sum(d > factor * np.median(d))), float(d.max())
+
+
+@dataclass(frozen=True)
+class Bridge:
+    """A record with its short gaps filled: what :func:`bridge_gaps` returns.
+
+    Attributes
+    ----------
+    t : ndarray, shape (n_aug,)
+        Sample times, s: the input's plus one per missing sample of each bridged time gap.
+    x : ndarray, shape (n_aug,) or (n_aug, m)
+        Samples; bridged rows linearly interpolated in time, longer gaps left as they were.
+    index : ndarray of int, shape (n,)
+        Position of each input sample in ``t`` (``t[index]`` is the input's time vector).
+    filled : ndarray of bool, shape (n_aug,)
+        Rows whose values were interpolated.
+    n_gaps : int
+        How many gaps were bridged.
+    """
+
+    t: Array
+    x: Array
+    index: NDArray[np.intp]
+    filled: NDArray[np.bool_]
+    n_gaps: int
+
+    def flagged(self) -> NDArray[np.bool_]:
+        """Per input sample: interpolated itself, or next to an interpolated row (its neighbours' gap).
+
+        Returns
+        -------
+        ndarray of bool, shape (n,)
+        """
+        near = self.filled.copy()
+        near[1:] |= self.filled[:-1]
+        near[:-1] |= self.filled[1:]
+        out: NDArray[np.bool_] = near[self.index]
+        return out
+
+
+def _row_ok(x: Array) -> NDArray[np.bool_]:
+    ok: NDArray[np.bool_] = np.isfinite(x) if x.ndim == 1 else np.all(np.isfinite(x), axis=1)
+    return ok
+
+
+def bridge_gaps(t: Any, x: Any, *, max_samples: int = DEFAULT_MAX_GAP_SAMPLES) -> Bridge:
+    """Fill the short gaps of a record by linear interpolation in time.
+
+    A gap is bridged when it lacks at most ``max_samples`` samples and has
+    good samples on both sides: either a run of non-finite rows, or a step in
+    time of ``k + 1`` median steps (within a quarter step, ``1 <= k``), for
+    which ``k`` rows are inserted, evenly spaced. Longer gaps, gaps at the
+    ends and steps that are not a whole number of sampling intervals are left
+    alone (:func:`finite_runs` splits the record there).
+
+    Parameters
+    ----------
+    t : array_like, shape (n,)
+        Seconds, strictly increasing, ``n >= 2``.
+    x : array_like, shape (n,) or (n, m)
+        Samples, time first; a row with any non-finite value is missing.
+    max_samples : int
+        Longest gap bridged, in missing samples; 0 bridges nothing.
+
+    Returns
+    -------
+    Bridge
+
+    Raises
+    ------
+    ParameterError
+        ``max_samples`` negative or not an integer; ``x`` not matching ``t``.
+    """
+    if not isinstance(max_samples, int) or isinstance(max_samples, bool) or max_samples < 0:
+        raise ParameterError("max_gap_samples", f"must be an integer >= 0 (missing samples), got {max_samples!r}")
+    tt = np.asarray(t, dtype=np.float64)
+    xx = np.asarray(x, dtype=np.float64)
+    if xx.shape[0] != tt.size:
+        raise ParameterError("x", f"has {xx.shape[0]} samples but t has {tt.size}")
+    n = tt.size
+    index = np.arange(n, dtype=np.intp)
+    if n < 3 or max_samples == 0:
+        return Bridge(tt, xx, index, np.zeros(n, dtype=bool), 0)
+    step = np.diff(tt)
+    dt = float(np.median(step))
+    k = np.rint(step / dt).astype(np.int64) - 1
+    insert = (k >= 1) & (k <= max_samples) & (np.abs(step - (k + 1) * dt) <= 0.25 * dt)
+    if insert.any():
+        extra = np.where(insert, k, 0)
+        index = index + np.concatenate([[0], np.cumsum(extra)]).astype(np.intp)
+        t_aug = np.empty(n + int(extra.sum()))
+        t_aug[index] = tt
+        x_aug = np.full((t_aug.size, *xx.shape[1:]), np.nan)
+        x_aug[index] = xx
+        for i in np.flatnonzero(insert):
+            j = np.arange(1, extra[i] + 1)
+            t_aug[index[i] + j] = tt[i] + j * step[i] / (extra[i] + 1)
+        tt, xx = t_aug, x_aug
+    else:
+        xx = xx.copy()
+    filled = np.zeros(tt.size, dtype=bool)
+    # runs of missing rows (inserted or NaN) with good rows on both sides and no time break inside
+    edges = np.diff(np.concatenate([[0], (~_row_ok(xx)).astype(np.int8), [0]]))
+    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    step_aug = np.diff(tt)
+    n_gaps = 0
+    for a, b in zip(starts, stops, strict=True):
+        if a == 0 or b == tt.size or b - a > max_samples or np.any(step_aug[a - 1:b] > 1.5 * dt):
+            continue
+        w = ((tt[a:b] - tt[a - 1]) / (tt[b] - tt[a - 1])).reshape((-1,) + (1,) * (xx.ndim - 1))
+        xx[a:b] = (1.0 - w) * xx[a - 1] + w * xx[b]
+        filled[a:b] = True
+        n_gaps += 1
+    return Bridge(tt, xx, index, filled, n_gaps)
+
+
+def bridged_mask(stream: Stream) -> NDArray[np.bool_]:
+    """Per sample of a filtered stream: does it rest on bridged input (``meta["filter"]["bridged"]``)?
+
+    Parameters
+    ----------
+    stream : Stream
+        Output of :func:`bandpass` or :func:`lowpass` (any other stream: all False).
+
+    Returns
+    -------
+    ndarray of bool, shape (len(stream),)
+        True where the sample was interpolated or borders an interpolated one.
+    """
+    mask = np.zeros(len(stream), dtype=bool)
+    info = stream.meta.get("filter", {}).get("bridged") if isinstance(stream.meta.get("filter"), dict) else None
+    if info:
+        mask[np.asarray(info["flagged"], dtype=np.intp)] = True
+    return mask
 
 
 def ideal_filter(
@@ -236,6 +386,7 @@ def _filter_stream(
     taper: float,
     min_samples: int | None,
     strict: bool,
+    max_gap_samples: int,
 ) -> Stream:
     check_option("method", method, _METHODS)
     check_option("edge", edge, _EDGES)
@@ -258,19 +409,37 @@ def _filter_stream(
     for c in cols:
         runs = tuple(finite_runs(t, np.asarray(stream.data[c], dtype=np.float64)))
         groups.setdefault(runs, []).append(c)
+    flagged = np.zeros(len(t), dtype=bool)
+    n_bridged = [0, 0]  # gaps, interpolated samples
+    half = math.ceil(fs / (2.0 * low_hz) - 1e-6) if (sos is None and low_hz > 0 and min_samples is None) else need
     for runs, names in groups.items():
         x = np.column_stack([np.asarray(stream.data[c], dtype=np.float64) for c in names])
-        y = np.full_like(x, np.nan)
-        for i0, i1 in runs:
-            seg = x[i0:i1]
-            if seg.shape[0] < need:
-                dmg.add("short_segment", i0, unit="sample", n=len(names))
+        br = bridge_gaps(t, x, max_samples=max_gap_samples)
+        if br.n_gaps:
+            xa, seg_runs = br.x, finite_runs(br.t, br.x)
+            flagged |= br.flagged()
+            n_bridged[0] = max(n_bridged[0], br.n_gaps)
+            n_bridged[1] = max(n_bridged[1], int(br.filled.sum()))
+        else:
+            xa, seg_runs = x, list(runs)
+        y = np.full_like(xa, np.nan)
+        for i0, i1 in seg_runs:
+            seg = xa[i0:i1]
+            at = int(np.searchsorted(br.index, i0)) if br.n_gaps else i0
+            if seg.shape[0] < half:
+                dmg.add("short_segment", at, unit="sample", n=len(names))
                 continue
             if sos is not None:
                 y[i0:i1] = signal.sosfiltfilt(sos, seg, axis=0)
+            elif seg.shape[0] < need:
+                # shorter than one period of low_hz: its mirror extension still resolves low_hz
+                dmg.add("reflected_segment", at, unit="sample", n=len(names))
+                y[i0:i1] = ideal_filter(seg, fs_hz=fs, low_hz=low_hz, high_hz=high_hz, edge="reflect", taper=taper)
             else:
                 y[i0:i1] = ideal_filter(seg, fs_hz=fs, low_hz=low_hz, high_hz=high_hz, edge=edge, taper=taper)
             dmg.good += len(names)
+        if br.n_gaps:
+            y = y[br.index]
         for k, c in enumerate(names):
             df[c] = y[:, k]
     damage = dmg.freeze()
@@ -278,7 +447,7 @@ def _filter_stream(
         log.warning("%s: %d time steps differ from the median by more than 5 %%; filtered as if uniform",
                     stream.source, damage.count("uneven_step"))
     if damage.count("short_segment"):
-        msg = f"{damage.count('short_segment')} segment(s) shorter than {need} samples left NaN"
+        msg = f"{damage.count('short_segment')} segment(s) shorter than {half} samples left NaN"
         if strict:
             raise InputError(f"{stream.source}: {msg} (first at sample {damage.first_offset('short_segment')})")
         log.warning("%s: %s", stream.source, msg)
@@ -294,6 +463,11 @@ def _filter_stream(
         "columns": cols,
         "damage": damage.to_dict(),
     }
+    if n_bridged[0]:
+        # only when something was bridged: the metadata of a gap-free stream stays what it was
+        meta["filter"]["bridged"] = {"max_gap_samples": max_gap_samples, "gaps": n_bridged[0],
+                                     "samples": n_bridged[1], "flagged": np.flatnonzero(flagged).tolist()}
+        log.info("%s: %d short gap(s), %d sample(s), bridged by interpolation", stream.source, *n_bridged)
     return stream.replace(data=df, meta=meta)
 
 
@@ -310,6 +484,7 @@ def bandpass(
     taper: float = 0.0,
     min_samples: int | None = None,
     strict: bool = False,
+    max_gap_samples: int = DEFAULT_MAX_GAP_SAMPLES,
 ) -> Stream:
     """Zero-phase band-pass of some or all columns of a stream; ``low_hz = 0`` makes it a low-pass.
 
@@ -338,12 +513,17 @@ def bandpass(
         Shortest segment filtered; shorter ones become NaN and are counted.
     strict : bool
         Raise :class:`~trialproc.errors.InputError` on a too-short segment.
+    max_gap_samples : int
+        Longest gap (missing samples: NaN rows, or a step of that many sampling
+        intervals more) bridged by interpolation before filtering
+        (:func:`bridge_gaps`); 0 bridges nothing.
 
     Returns
     -------
     Stream
-        Same index, units and frame; ``meta["filter"]`` records the settings
-        and the damage.
+        Same index, units and frame; ``meta["filter"]`` records the settings,
+        the damage and, when a gap was bridged, ``"bridged"``: the gap and
+        sample counts and the ``"flagged"`` samples (:func:`bridged_mask`).
 
     Raises
     ------
@@ -356,6 +536,7 @@ def bandpass(
     return _filter_stream(
         stream, low_hz=low_hz, high_hz=high_hz, method=method, order=order, columns=columns,
         edge=edge, taper=taper, min_samples=min_samples, strict=strict,
+        max_gap_samples=max_gap_samples,
     )
 
 
@@ -371,6 +552,7 @@ def lowpass(
     taper: float = 0.0,
     min_samples: int | None = None,
     strict: bool = False,
+    max_gap_samples: int = DEFAULT_MAX_GAP_SAMPLES,
 ) -> Stream:
     """Zero-phase low-pass of some or all columns of a stream.
 
@@ -381,7 +563,7 @@ def lowpass(
     cutoff_hz : float
         Cutoff, Hz, below Nyquist. ``"ideal"`` keeps ``[0, cutoff_hz]``
         (mean included); ``"butterworth"`` has gain 1/2 at the cutoff.
-    method, order, columns, edge, taper, min_samples, strict
+    method, order, columns, edge, taper, min_samples, strict, max_gap_samples
         As in :func:`bandpass`.
 
     Returns
@@ -392,4 +574,5 @@ def lowpass(
     return _filter_stream(
         stream, low_hz=0.0, high_hz=cutoff_hz, method=method, order=order, columns=columns,
         edge=edge, taper=taper, min_samples=min_samples, strict=strict,
+        max_gap_samples=max_gap_samples,
     )

@@ -83,25 +83,65 @@ def test_missing_samples_stay_missing(setup):
     m, R_ss = setup
     s = _imu_stream(m, R_ss)
     df = s.data.copy()
-    df.iloc[1000:1010, df.columns.get_loc("q_w")] = np.nan  # orientation lost for 0.1 s
-    df.iloc[2500:2503, df.columns.get_loc("gyr_y")] = np.nan
+    df.iloc[1000:1010, df.columns.get_loc("q_w")] = np.nan  # orientation lost for 0.1 s: too long to bridge
+    df.iloc[2500:2508, df.columns.get_loc("gyr_y")] = np.nan
     s = s.replace(data=df)
     kw = dict(position_sensor_m=[0, 0, 0], R_ship_from_sensor=R_ss, global_frame="ENU", points={"p": [1.0, 2.0, 0.0]})
     p = deck_motion(s, **kw)["p"]
     assert np.isnan(p.column("roll")[1000:1010]).all() and np.isnan(p.column("acc_x")[1000:1010]).all()
-    assert np.isnan(p.column("pitch_rate")[2500:2503]).all() and np.isnan(p.column("pitch_acc")[2500:2503]).all()
+    assert np.isnan(p.column("pitch_rate")[2500:2508]).all() and np.isnan(p.column("pitch_acc")[2500:2508]).all()
     np.testing.assert_allclose(p.column("roll")[:1000], m.angles[:1000, 0], atol=1e-10)
     np.testing.assert_allclose(p.column("roll")[1010:], m.angles[1010:, 0], atol=1e-10)
+    assert "bridged_share" not in p.meta
     f = deck_motion(s, band_hz=(0.1, 2.0), **kw)["p"]
     assert np.isnan(f.column("roll")[1000:1010]).all()
     assert np.isfinite(f.column("roll")[:1000]).all()
     # a 3-sample island between gaps cannot be band-passed: NaN, or an error with strict=True
-    df.iloc[3000:3005, df.columns.get_loc("gyr_z")] = np.nan
-    df.iloc[3008:3012, df.columns.get_loc("gyr_z")] = np.nan
+    df.iloc[3000:3010, df.columns.get_loc("gyr_z")] = np.nan
+    df.iloc[3013:3020, df.columns.get_loc("gyr_z")] = np.nan
     s2 = s.replace(data=df)
-    assert np.isnan(deck_motion(s2, band_hz=(0.1, 2.0), **kw)["p"].column("yaw_rate")[3005:3008]).all()
-    with pytest.raises(InputError, match=r"segment\(s\) shorter than 1000 samples left NaN"):
+    assert np.isnan(deck_motion(s2, band_hz=(0.1, 2.0), **kw)["p"].column("yaw_rate")[3010:3013]).all()
+    with pytest.raises(InputError, match=r"segment\(s\) shorter than 500 samples left NaN"):
         deck_motion(s2, band_hz=(0.1, 2.0), strict=True, **kw)
+
+
+def test_short_gaps_are_bridged_and_their_share_stated(setup):
+    m, R_ss = setup
+    s = _imu_stream(m, R_ss)
+    kw = dict(position_sensor_m=[0, 0, 0], R_ship_from_sensor=R_ss, global_frame="ENU", points={"p": [1.0, 2.0, 0.0]})
+    ref = deck_motion(s, band_hz=(0.1, 2.0), **kw)["p"]
+    rng = np.random.default_rng(3)
+    drop = np.sort(rng.choice(np.arange(10, len(s) - 10), 80, replace=False))  # 2 % lost samples, isolated
+    keep = np.setdiff1d(np.arange(len(s)), drop)
+    lossy = s.replace(data=s.data.iloc[keep])
+    df = lossy.data.copy()
+    df.iloc[2000:2003, df.columns.get_loc("gyr_x")] = np.nan  # and three NaN rows
+    lossy = lossy.replace(data=df)
+    rec = deck_motion_record(lossy, band_hz=(0.1, 2.0), **kw)
+    p = rec.streams["p"]
+    assert len(p) == len(keep)
+    for c in DECK_UNITS:
+        assert np.isfinite(p.column(c)).all(), c
+    # linear bridges of 10 ms in a motion of a few seconds' period: close to the gap-free result everywhere
+    for c in ("roll", "roll_rate", "pitch_acc", "acc_y"):
+        scale = np.abs(ref.column(c)).max()
+        assert np.abs(p.column(c) - ref.column(c)[keep]).max() < 1e-3 * scale, c
+    share = rec.bridged_share()
+    flagged = len(p.meta["bridged_samples"])
+    assert share == pytest.approx(flagged / len(p))
+    assert 2 * 70 / len(p) <= share <= (2 * 80 + 5) / len(p)  # each lost sample flags its two neighbours
+    assert deck_motion_record(s, band_hz=(0.1, 2.0), **kw).bridged_share() == 0.0
+
+
+def test_a_long_gap_leaves_both_sides_filtered(setup):
+    m, R_ss = setup
+    s = _imu_stream(m, R_ss)
+    keep = np.r_[0:700, 800:len(s)]  # a 1 s gap at 7 s of 40 s: 7 s is less than one period of 0.1 Hz
+    kw = dict(position_sensor_m=[0, 0, 0], R_ship_from_sensor=R_ss, global_frame="ENU", points={})
+    out = deck_motion(s.replace(data=s.data.iloc[keep]), band_hz=(0.1, 2.0), **kw)["sensor"]
+    for c in DECK_UNITS:
+        assert np.isfinite(out.column(c)).all(), c
+    assert "bridged_share" not in out.meta  # 100 missing samples are not bridged, the sides are filtered apart
 
 
 def test_orientation_sources_agree(setup):

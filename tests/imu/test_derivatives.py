@@ -48,7 +48,7 @@ def test_gaps_give_nan_not_interpolation():
     x[100:103] = np.nan
     x[300] = np.nan
     x[302] = np.nan  # leaves a 1-sample segment at 301
-    d = differentiate(x, t)
+    d = differentiate(x, t, max_gap_samples=0)
     assert np.isnan(d[100:103]).all() and np.isnan(d[300:303]).all()
     np.testing.assert_allclose(d[:100], 2 * t[:100], atol=1e-9)  # second order: exact for a parabola
     np.testing.assert_allclose(d[103:300], 2 * t[103:300], atol=1e-9)
@@ -66,3 +66,17 @@ def test_stream_wrapper_units_and_errors():
         differentiate(t, t, method="euler")
     with pytest.raises(ParameterError, match="x: has 3 samples but t has 200"):
         differentiate(t[:3], t)
+
+
+@pytest.mark.parametrize("method", ["central", "spectral"])
+def test_short_gaps_are_bridged_before_differentiating(method):
+    t = np.arange(0, 10, 1 / FS)  # 10 s: whole periods of 0.5 Hz, the spectral method is exact
+    x = np.sin(2 * np.pi * 0.5 * t)
+    keep = np.setdiff1d(np.arange(t.size), [200, 500, 501, 777])  # one, two and one samples lost
+    d = differentiate(x[keep], t[keep], method=method)
+    assert np.isfinite(d).all()
+    # a linear bridge over <= 30 ms of a 0.5 Hz sine: the derivative stays within 2 % of its amplitude
+    assert np.abs(d - np.pi * np.cos(np.pi * t[keep])).max() < 0.02 * np.pi
+    # without the bridge the record is split: the central method still works, the segments are shorter
+    nb = differentiate(x[keep], t[keep], method=method, max_gap_samples=0)
+    assert np.isfinite(nb).all() if method == "central" else np.abs(nb - d).max() > 0.01

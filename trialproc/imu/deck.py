@@ -35,7 +35,7 @@ from numpy.typing import NDArray
 
 from .._check import check_finite, check_option, check_shape
 from ..errors import ParameterError
-from ..filters import bandpass
+from ..filters import bandpass, bridge_gaps, bridged_mask
 from ..types import Stream
 from .derivatives import differentiate
 from .kinematics import (
@@ -202,7 +202,11 @@ def deck_motion(
     -------
     dict of str to Stream
         ``"sensor"`` and one entry per point, columns :data:`DECK_UNITS`,
-        frame ``"ship"``; NaN where the input is missing.
+        frame ``"ship"``; NaN where the input is missing, apart from short
+        gaps bridged by interpolation (:func:`trialproc.filters.bridge_gaps`):
+        then ``meta["bridged_share"]`` is the share of the samples that are
+        interpolated or border an interpolated one, and
+        ``meta["bridged_samples"]`` their positions.
 
     Raises
     ------
@@ -246,7 +250,8 @@ def deck_motion(
     spectral_band = tuple(band_hz) if (band_hz is not None and derivative == "spectral") else None
     omega_dot = differentiate(omega, base.t, method=derivative, band_hz=spectral_band)  # type: ignore[arg-type]
     a_sensor = np.column_stack([base.column(f"acc_{a}") for a in "xyz"])
-    meta = {
+    bridged = bridged_mask(base) | bridge_gaps(base.t, omega).flagged()
+    meta: dict[str, Any] = {
         "global_frame": str(global_frame).upper(),
         "earth_frame": "ENU",
         "band_hz": None if band_hz is None else [float(band_hz[0]), float(band_hz[1])],
@@ -254,6 +259,10 @@ def deck_motion(
         "derivative": derivative,
         "R_ship_from_sensor": R_ss.tolist(),
     }
+    if bridged.any():
+        # only then: a gap-free record's metadata stays what it was
+        meta["bridged_share"] = float(bridged.mean())
+        meta["bridged_samples"] = np.flatnonzero(bridged).tolist()
     out: dict[str, Stream] = {}
     for name, p in [("sensor", p_sensor), *pos.items()]:
         a_p = transfer_acceleration(a_sensor, omega, omega_dot, p - p_sensor)
@@ -286,6 +295,10 @@ class DeckMotionRecord:
     band_hz: tuple[float, float] | None
     filter: str
     filter_order: int
+
+    def bridged_share(self) -> float:
+        """Share of the band-passed samples at the sensor that rest on bridged input (0 without gaps)."""
+        return float(self.streams["sensor"].meta.get("bridged_share", 0.0))
 
     def rms(self) -> dict[str, dict[str, float]]:
         """RMS (finite samples; NaN if none) of roll, pitch and the accelerations of every stream."""

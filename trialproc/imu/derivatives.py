@@ -15,9 +15,11 @@ time derivative of the filtered gyro outputs" (section 5.5.3). Two methods:
     ideally filtered signal is the ideally filtered derivative. Non-periodic
     records leak at the ends, as the ideal filter does.
 
-Both work segment by segment: NaN runs and time gaps split the record (see
-:func:`trialproc.filters.finite_runs`); a segment shorter than 3 samples
-yields NaN.
+Both work segment by segment: short gaps (at most ``max_gap_samples``
+missing samples) are first bridged by linear interpolation
+(:func:`trialproc.filters.bridge_gaps`), longer NaN runs and time gaps split
+the record (see :func:`trialproc.filters.finite_runs`); a segment shorter
+than 3 samples yields NaN.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ from numpy.typing import NDArray
 
 from .._check import check_option, check_positive
 from ..errors import ParameterError
-from ..filters import finite_runs, sample_rate
+from ..filters import DEFAULT_MAX_GAP_SAMPLES, bridge_gaps, finite_runs, sample_rate
 from ..types import Stream
 
 __all__ = ["differentiate", "differentiate_central", "differentiate_spectral", "differentiate_stream"]
@@ -98,7 +100,14 @@ def differentiate_spectral(x: Any, *, fs_hz: float, band_hz: tuple[float, float]
     return result
 
 
-def differentiate(x: Any, t: Any, *, method: str = "central", band_hz: tuple[float, float] | None = None) -> Array:
+def differentiate(
+    x: Any,
+    t: Any,
+    *,
+    method: str = "central",
+    band_hz: tuple[float, float] | None = None,
+    max_gap_samples: int = DEFAULT_MAX_GAP_SAMPLES,
+) -> Array:
     """Derivative of a sampled signal with gaps, segment by segment.
 
     Parameters
@@ -110,11 +119,16 @@ def differentiate(x: Any, t: Any, *, method: str = "central", band_hz: tuple[flo
     method : {"central", "spectral"}
     band_hz : (float, float), optional
         Pass band of the spectral method (ignored by ``"central"``).
+    max_gap_samples : int
+        Longest gap bridged by interpolation first, in missing samples
+        (:func:`trialproc.filters.bridge_gaps`); 0 bridges nothing.
 
     Returns
     -------
     ndarray, same shape as ``x``
-        NaN where ``x`` is missing or a segment is shorter than 3 samples.
+        NaN where ``x`` is missing (and not bridged) or a segment is shorter
+        than 3 samples; a bridged NaN sample gets the derivative of the
+        interpolated record.
     """
     check_option("method", method, _METHODS)
     a = np.asarray(x, dtype=np.float64)
@@ -125,6 +139,9 @@ def differentiate(x: Any, t: Any, *, method: str = "central", band_hz: tuple[flo
     if tt.size < 3:
         return out
     fs = sample_rate(tt)
+    br = bridge_gaps(tt, a, max_samples=max_gap_samples)
+    if br.n_gaps:
+        tt, a, out = br.t, br.x, np.full_like(br.x, np.nan)
     for i0, i1 in finite_runs(tt, a):
         if i1 - i0 < 3:
             continue
@@ -132,6 +149,9 @@ def differentiate(x: Any, t: Any, *, method: str = "central", band_hz: tuple[flo
             out[i0:i1] = differentiate_central(a[i0:i1], tt[i0:i1])
         else:
             out[i0:i1] = differentiate_spectral(a[i0:i1], fs_hz=fs, band_hz=band_hz)
+    if br.n_gaps:
+        kept: Array = out[br.index]
+        return kept
     return out
 
 

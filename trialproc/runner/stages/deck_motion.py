@@ -32,7 +32,7 @@ def deck_motion_stage(ctx: StageContext) -> StageOutput:
         key = f"ship_at_{name}"
         out.files[key] = write_stream(s.replace(source=key), m.out_dir / "streams" / f"{key}.parquet")
     summary |= {f"ship_at_{name}": rms for name, rms in rec.rms().items()}
-    out.summary = summary | {"rms_units": _RMS_UNITS}
+    out.summary = summary | {"rms_units": _RMS_UNITS, "bridged_share": rec.bridged_share()}
     return out
 
 
