@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ManifestError, MissingInputError
+from .errors import FormatError, ManifestError, MissingInputError
 
 __all__ = [
     "Manifest",
@@ -218,11 +218,30 @@ def load_manifest(trial_dir: str | Path, *, check_files: bool = True) -> Manifes
     path = p if p.suffix == ".toml" else p / "trial.toml"
     if not path.exists():
         raise MissingInputError(path, "TRIAL_DIR (a trial folder holds trial.toml)")
+    if path.is_dir():
+        raise FormatError(path, None, "is a folder, not a file", "the manifest trial.toml must be a TOML file")
     try:
-        doc = tomllib.loads(path.read_text(encoding="utf-8-sig"))
+        doc = tomllib.loads(_manifest_text(path))
     except tomllib.TOMLDecodeError as err:
         raise ManifestError("(file)", f"valid TOML ({err})", path.name, path) from err
     return parse_manifest(doc, path, check_files=check_files)
+
+
+def _manifest_text(path: Path) -> str:
+    """The manifest's text; TOML is UTF-8 (a UTF-8 byte-order mark is allowed)."""
+    raw = path.read_bytes()
+    bom = raw[:2] in (b"\xff\xfe", b"\xfe\xff")
+    if bom or b"\x00" in raw[:200]:  # NUL bytes: ASCII text in UTF-16 without a byte-order mark is valid UTF-8
+        what = "is UTF-16 text, not UTF-8 (" + (f"byte-order mark {raw[:2].hex(' ').upper()})" if bom else "NUL bytes)")
+        raise FormatError(path, 0 if bom else raw.index(b"\x00"), what, "save it as UTF-8, as TOML requires")
+    try:
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError as err:
+        bad = raw[err.start]
+        line = raw[:err.start].count(b"\n") + 1
+        latin1 = bytes([bad]).decode("latin-1")
+        what = f"byte 0x{bad:02X} (line {line}) is not UTF-8; in Latin-1 it would be {latin1!r}"
+        raise FormatError(path, err.start, what, "save the file as UTF-8, as TOML requires") from err
 
 
 class _Section:
@@ -293,6 +312,8 @@ def _file(sec: _Section, k: str, root: Path, check: bool) -> Path:
     p = (root / str(rel)).resolve()
     if check and not p.exists():
         raise MissingInputError(p, sec.key(k))
+    if check and p.is_dir():
+        raise sec.err(k, "a file", f"{rel} (a folder: {p})")
     return p
 
 

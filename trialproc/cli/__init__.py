@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import os
 import sys
 from collections.abc import Sequence
 
@@ -86,3 +87,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("error: interrupted; outputs already written are intact", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # the reader stopped early (`trialproc inspect --json FILE | head -1`): end quietly, as a pipe
+        # writer killed by SIGPIPE would (128 + 13), and keep Python from complaining when it flushes stdout
+        _silence_stdout()
+        return 141
+
+
+def _silence_stdout() -> None:
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError):  # stdout without a file descriptor (captured by a test)
+        pass

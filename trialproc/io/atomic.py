@@ -14,7 +14,9 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import IO, Any
 
-__all__ = ["atomic_path", "write_bytes_atomic", "write_text_atomic", "write_json_atomic"]
+from ..errors import InputError
+
+__all__ = ["atomic_path", "ensure_writable_dir", "write_bytes_atomic", "write_text_atomic", "write_json_atomic"]
 
 
 @contextmanager
@@ -39,6 +41,43 @@ def atomic_path(target: str | Path, suffix: str = "") -> Iterator[Path]:
     except BaseException:
         tmp_path.unlink(missing_ok=True)
         raise
+
+
+def ensure_writable_dir(folder: str | Path) -> Path:
+    """Create ``folder`` if need be and check that a file can be made in it.
+
+    Parameters
+    ----------
+    folder : path-like
+        An output folder (a trial's ``out/``).
+
+    Returns
+    -------
+    Path
+        ``folder``.
+
+    Raises
+    ------
+    InputError
+        ``folder`` (or a folder above it) is a file, or no file can be
+        written in it (permission, read-only file system, ...): one line
+        naming the folder and what would fix it.
+    """
+    folder = Path(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=".write-test.", dir=folder)
+        os.close(fd)
+        os.unlink(tmp)
+    except (FileExistsError, NotADirectoryError) as err:
+        what = "is a file, not a folder" if folder.is_file() else "has a file where a folder should be"
+        raise InputError(f"{folder}: {what}; trialproc writes its outputs there (move or rename the file)") from err
+    except PermissionError as err:
+        raise InputError(f"{folder}: cannot write there (permission denied); make it writable, or process a copy "
+                         "of the trial in a folder you can write") from err
+    except OSError as err:
+        raise InputError(f"{folder}: cannot write there ({err.strerror or err})") from err
+    return folder
 
 
 def _umask() -> int:

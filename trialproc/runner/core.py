@@ -32,7 +32,7 @@ from typing import Any, cast
 
 from .. import __version__
 from ..errors import ManifestError, ProcessingError, TrialprocError
-from ..io.atomic import write_json_atomic, write_text_atomic
+from ..io.atomic import ensure_writable_dir, write_json_atomic, write_text_atomic
 from ..manifest import Manifest
 from ..progress import ProgressFn
 from .generation import (
@@ -124,7 +124,7 @@ def _identity(x: Any) -> Any:
 def _plain(obj: Any, root: Path) -> Any:
     """Manifest values as JSON-able data; paths inside the trial relative to it (a moved trial keeps its cache)."""
     if isinstance(obj, Path):
-        return str(obj.relative_to(root)) if obj.is_relative_to(root) else str(obj)
+        return _trial_path(obj, root)
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
         return {f.name: _plain(getattr(obj, f.name), root) for f in dataclasses.fields(obj)}
     if isinstance(obj, Mapping):
@@ -149,9 +149,13 @@ def _code_hash(stage: Stage) -> str:
     return hash_modules((*module_closure(mod), *module_closure("trialproc.runner.stage")))
 
 
+def _trial_path(p: Path, root: Path) -> str:
+    """A file's name in provenance and cache keys: relative to the trial inside it, else absolute."""
+    return str(p.relative_to(root)) if p.is_relative_to(root) else str(p)
+
+
 def _stage_key(stage: Stage, manifest: Manifest, params: Any, upstream: Mapping[str, StageRecord]) -> str:
-    files = {str(p.relative_to(manifest.root) if p.is_relative_to(manifest.root) else p): sha256_file(p)
-             for p in stage.inputs(manifest)}
+    files = {_trial_path(p, manifest.root): sha256_file(p) for p in stage.inputs(manifest)}
     return hash_json({
         "stage": stage.name,
         "version": __version__,
@@ -244,7 +248,8 @@ def run_pipeline(
     typed = _typed_params(pipeline, table, from_stage, only)
     forced_from = pipeline.stages.index(from_stage) if from_stage else None
     out = manifest.out_dir
-    (out / "cache").mkdir(parents=True, exist_ok=True)
+    ensure_writable_dir(out)  # before any stage runs: an unwritable out/ is one line, not a traceback
+    ensure_writable_dir(out / "cache")
     gen = _Generation(out, pipeline.name, pipeline.stages)
     records: dict[str, StageRecord] = {}
     stale: list[str] = []  # with --only: earlier outputs reused although their key changed
@@ -388,7 +393,7 @@ def _trial_records(manifest: Manifest, pipeline: Pipeline, typed: Mapping[str, A
                      "params": {n: params_to_dict(typed[n]) for n in pipeline.stages}},
         "manifest": json.loads(json.dumps(manifest.raw, default=str)),
         "inputs": {
-            str(p.relative_to(manifest.root)): {"sha256": sha256_file(p), "bytes": p.stat().st_size}
+            _trial_path(p, manifest.root): {"sha256": sha256_file(p), "bytes": p.stat().st_size}
             for p in manifest.input_files()
         },
         "stage_keys": {r.name: r.key for r in report.records},

@@ -1,0 +1,156 @@
+"""User mistakes end with exit 2 and one line naming the file or folder, never a traceback (issue 17)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import pytest
+
+from trialproc.cli import main
+
+TRIAL = Path(__file__).resolve().parent.parent / "sample_data" / "tiny-trial"
+SHIP_LOG = TRIAL / "imu" / "ship_mtig_00500A1B.txt"
+MANIFEST = """
+[trial]
+id = "errors"
+date = 2010-06-12
+
+[subject]
+mass_kg = 77.3
+height_m = 1.754
+facing = "port"
+ankle_position_m = [2.0, -0.1, 0.9]
+
+[[imu]]
+id = "ship"
+file = "{file}"
+position_m = [1.1, 0.35, 0.9]
+R_ship_from_sensor = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]
+"""
+PIPELINE = '[pipeline]\nname = "imu_only"\nstages = ["ingest_imu", "deck_motion"]\n'
+
+
+def _trial(root: Path, file: str = "imu/ship.txt") -> Path:
+    """An IMU-only trial under ``root`` whose ship log is ``file`` (the sample log is put there)."""
+    trial = root / "trial"
+    trial.mkdir()
+    log = (trial / file).resolve()
+    log.parent.mkdir(parents=True, exist_ok=True)
+    shutil.copy(SHIP_LOG, log)
+    (trial / "trial.toml").write_text(MANIFEST.format(file=file))
+    (root / "p.toml").write_text(PIPELINE)
+    return trial
+
+
+def _process(trial: Path) -> int:
+    return main(["process", str(trial), "--pipeline", str(trial.parent / "p.toml"), "--quiet"])
+
+
+def _one_line(capsys: pytest.CaptureFixture[str]) -> str:
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: "), err
+    return err[0]
+
+
+@pytest.mark.parametrize("where", ["../elsewhere/ship.txt", "absolute"])
+def test_an_input_outside_the_trial_folder_simply_works(tmp_path: Path, where: str) -> None:
+    outside = tmp_path / "elsewhere" / "ship.txt"
+    file = str(outside) if where == "absolute" else where
+    trial = _trial(tmp_path, file)
+    assert _process(trial) == 0
+    prov = json.loads((trial / "out" / "provenance.json").read_text())
+    assert str(outside) in prov["inputs"] and "trial.toml" in prov["inputs"]  # given outside, named absolute
+    assert json.loads((trial / "out" / "generation.json").read_text())["complete"] is True
+    # the cache holds: a rerun runs nothing
+    assert _process(trial) == 0
+    assert json.loads((trial / "out" / "provenance.json").read_text()) == prov
+
+
+def test_out_a_regular_file_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    trial = _trial(tmp_path)
+    (trial / "out").write_text("not a folder")
+    assert _process(trial) == 2
+    line = _one_line(capsys)
+    assert line == f"error: {trial / 'out'}: is a file, not a folder; trialproc writes its outputs there " \
+                   "(move or rename the file)"
+    assert (trial / "out").read_text() == "not a folder"
+
+
+def test_out_not_writable_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    trial = _trial(tmp_path)
+    (trial / "out").mkdir()
+    real = tempfile.mkstemp
+
+    def refuse(*args: object, dir: str | Path | None = None, **kw: object) -> tuple[int, str]:
+        # the tests may run as root, whom chmod does not stop: refuse what a read-only out/ refuses
+        if dir is not None and Path(dir) == trial / "out":
+            raise PermissionError(13, "Permission denied", str(Path(dir) / "x"))
+        return real(*args, dir=dir, **kw)  # type: ignore[call-overload,no-any-return]
+
+    monkeypatch.setattr(tempfile, "mkstemp", refuse)
+    assert _process(trial) == 2
+    line = _one_line(capsys)
+    assert line.startswith(f"error: {trial / 'out'}: cannot write there (permission denied); make it writable")
+    assert list((trial / "out").iterdir()) == []  # no stage ran
+
+
+def test_trial_toml_in_utf16_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    trial = _trial(tmp_path)
+    text = (trial / "trial.toml").read_text()
+    (trial / "trial.toml").write_bytes(text.encode("utf-16"))
+    assert _process(trial) == 2
+    assert _one_line(capsys) == (f"error: {trial / 'trial.toml'} at byte 0: is UTF-16 text, not UTF-8 (byte-order "
+                                 "mark FF FE) (save it as UTF-8, as TOML requires)")
+    # without a byte-order mark (ASCII in UTF-16 is valid UTF-8, NULs included): the first NUL is the offset
+    (trial / "trial.toml").write_bytes(text.encode("utf-16-le"))
+    assert _process(trial) == 2
+    assert _one_line(capsys) == (f"error: {trial / 'trial.toml'} at byte 1: is UTF-16 text, not UTF-8 (NUL bytes) "
+                                 "(save it as UTF-8, as TOML requires)")
+
+
+def test_a_latin1_byte_in_trial_toml_names_its_offset(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    trial = _trial(tmp_path)
+    text = (trial / "trial.toml").read_text().replace('id = "errors"', 'id = "errors"\nnotes = "Sørvær"')
+    data = text.encode("latin-1")
+    offset = data.index(b"\xf8")
+    (trial / "trial.toml").write_bytes(data)
+    assert _process(trial) == 2
+    assert _one_line(capsys) == (f"error: {trial / 'trial.toml'} at byte {offset}: byte 0xF8 (line 4) is not UTF-8; "
+                                 "in Latin-1 it would be 'ø' (save the file as UTF-8, as TOML requires)")
+
+
+def test_trial_toml_a_folder_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    trial = _trial(tmp_path)
+    (trial / "trial.toml").unlink()
+    (trial / "trial.toml").mkdir()
+    assert _process(trial) == 2
+    assert _one_line(capsys) == (f"error: {trial / 'trial.toml'}: is a folder, not a file (the manifest trial.toml "
+                                 "must be a TOML file)")
+
+
+def test_a_camera_file_that_is_a_folder_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    trial = _trial(tmp_path)
+    (trial / "video" / "cam1.avi").mkdir(parents=True)
+    with (trial / "trial.toml").open("a") as fh:
+        fh.write('\n[[camera]]\nid = "cam1"\nfile = "video/cam1.avi"\n')
+    assert _process(trial) == 2
+    assert _one_line(capsys) == (f"error: trial.toml: camera[0].file: expected a file; got 'video/cam1.avi (a folder: "
+                                 f"{trial / 'video' / 'cam1.avi'})'")
+
+
+def test_inspect_into_a_closed_pipe_ends_quietly() -> None:
+    script = ("import sys\nfrom trialproc.cli import main\nsys.exit(main(['inspect', '--json', sys.argv[1]]))\n")
+    writer = subprocess.Popen([sys.executable, "-c", script, str(SHIP_LOG)], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE)
+    assert writer.stdout is not None and writer.stderr is not None
+    first = writer.stdout.readline()
+    writer.stdout.close()  # what `| head -1` does after its line
+    err = writer.stderr.read().decode()
+    assert writer.wait(timeout=60) == 141
+    assert first.startswith(b"{") and err == ""
