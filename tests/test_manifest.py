@@ -135,3 +135,50 @@ def test_missing_required_section_and_key(tmp_path):
 def test_invalid_toml_is_reported(tmp_path):
     with pytest.raises(ManifestError, match=r"trial.toml: \(file\): expected valid TOML"):
         load_manifest(_trial(tmp_path, GOOD + "\n[[[broken"))
+
+
+@pytest.mark.parametrize(
+    ("mass", "match"),
+    [
+        ("773", r"subject.mass_kg: expected a body mass in kg within 2-650 kg, the humanly possible range \(pounds, "
+                r"grams or a misplaced decimal point; 77.3 kg\?\); got 773.0"),
+        ("77300", r"subject.mass_kg: expected a body mass in kg within 2-650 kg, the humanly possible range \(pounds, "
+                  r"grams or a misplaced decimal point\); got 77300.0"),
+        ("0.5", r"subject.mass_kg: expected a body mass in kg within 2-650 kg"),
+    ],
+)
+def test_impossible_body_mass_is_refused(tmp_path, mass, match):
+    with pytest.raises(ManifestError, match=match):
+        load_manifest(_trial(tmp_path, GOOD.replace("mass_kg = 77.3", f"mass_kg = {mass}", 1)))
+
+
+def test_unusual_body_mass_is_only_warned(tmp_path, caplog):
+    with caplog.at_level("WARNING", logger="trialproc.manifest"):
+        m = load_manifest(_trial(tmp_path, GOOD.replace("mass_kg = 77.3", "mass_kg = 230", 1)))
+    assert m.subject.mass_kg == 230.0
+    assert "trial.toml: subject.mass_kg = 230 kg is unusual for an adult (35-200 kg); check it" in caplog.text
+    caplog.clear()
+    with caplog.at_level("WARNING", logger="trialproc.manifest"):
+        load_manifest(_trial(tmp_path))
+    assert caplog.text == ""
+
+
+def test_a_path_to_a_folder_is_refused(tmp_path):
+    _trial(tmp_path)
+    (tmp_path / "video" / "cam1.MTS").unlink()
+    (tmp_path / "video" / "cam1.MTS").mkdir()
+    with pytest.raises(ManifestError, match=r"camera\[0\].file: expected a file; got 'video/cam1.MTS \(a folder: "):
+        load_manifest(tmp_path)
+
+
+def test_manifest_encoding_errors_name_the_byte(tmp_path):
+    from trialproc.errors import FormatError
+
+    _trial(tmp_path)
+    (tmp_path / "trial.toml").write_bytes(GOOD.replace('notes = "', 'notes = "\xe9', 1).encode("latin-1"))
+    offset = GOOD.replace('notes = "', 'notes = "\xe9', 1).encode("latin-1").index(b"\xe9")
+    with pytest.raises(FormatError, match=rf"trial.toml at byte {offset}: byte 0xE9 \(line \d+\) is not UTF-8; in "
+                                          r"Latin-1 it would be 'é'"):
+        load_manifest(tmp_path)
+    (tmp_path / "trial.toml").write_bytes(GOOD.encode("utf-8-sig"))  # a UTF-8 byte-order mark is fine
+    assert load_manifest(tmp_path).subject.mass_kg == 77.3

@@ -10,6 +10,7 @@ file and what is expected.
 from __future__ import annotations
 
 import datetime as _dt
+import logging
 import math
 import tomllib
 from collections.abc import Mapping
@@ -39,6 +40,8 @@ __all__ = [
     "parse_manifest",
     "FACINGS",
 ]
+
+log = logging.getLogger(__name__)
 
 FACINGS = ("port", "starboard", "forward", "aft")
 _EYE = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
@@ -307,6 +310,24 @@ class _Section:
                            unknown[0] + " (unknown key)")
 
 
+#: body masses no person has (kg): below a newborn's, above the heaviest ever recorded (635 kg)
+MASS_POSSIBLE_KG = (2.0, 650.0)
+#: the usual range of an adult crew member (kg); outside it a mass is warned about, not refused
+MASS_USUAL_KG = (35.0, 200.0)
+
+
+def _check_mass(sec: _Section, mass_kg: float) -> None:
+    lo, hi = MASS_POSSIBLE_KG
+    if not lo <= mass_kg <= hi:
+        tenth = mass_kg / 10
+        guess = f"; {tenth:g} kg?" if MASS_USUAL_KG[0] <= tenth <= MASS_USUAL_KG[1] else ""
+        raise sec.err("mass_kg", f"a body mass in kg within {lo:g}-{hi:g} kg, the humanly possible range (pounds, "
+                                 f"grams or a misplaced decimal point{guess})", mass_kg)
+    if not MASS_USUAL_KG[0] <= mass_kg <= MASS_USUAL_KG[1]:
+        log.warning("%s: %s = %g kg is unusual for an adult (%g-%g kg); check it", sec.path.name,
+                    sec.key("mass_kg"), mass_kg, *MASS_USUAL_KG)
+
+
 def _file(sec: _Section, k: str, root: Path, check: bool) -> Path:
     rel = sec.string(k)
     p = (root / str(rel)).resolve()
@@ -392,6 +413,7 @@ def parse_manifest(doc: Mapping[str, Any], path: str | Path, *, check_files: boo
     )
     if subject.height_m > 2.8:
         raise s.err("height_m", "a body height in metres (0 < h <= 2.8)", subject.height_m)
+    _check_mass(s, subject.mass_kg)
     if subject.com_height_m is not None and subject.com_height_m >= subject.height_m:
         raise s.err("com_height_m", f"a CoM height below the body height ({subject.height_m} m)", subject.com_height_m)
     s.finish()
