@@ -213,7 +213,8 @@ def test_mii_section(full_report):
     rows = _table(sec, "model")
     assert rows["boccadamo"][3] == "0.7" and rows["boccadamo"][4] == "probable"
     texts = _svg_texts(sec.figures[0].svg)
-    assert "probable" in texts and "possible" in texts and "serious" not in texts  # thresholds up to the data
+    # thresholds up to the data, each with its rate
+    assert "probable (0.5/min)" in texts and "possible (0.1/min)" in texts and not any("serious" in t for t in texts)
     assert "Graham, any mode" in texts and "boccadamo rice" in texts
     assert any("Graham's rigid-body estimate: 0.4 MII/min" in p for p in sec.paragraphs)
     assert sec.status == "ok"  # 0.4/min is under STANAG 4154's 1/min
@@ -237,8 +238,8 @@ def test_mii_section_and_summary_carry_the_risk_level(full_inputs, rate, risk, v
 def test_mii_thresholds_are_the_criteria_modules():
     from trialproc.validation.criteria import PERSONNEL_LIMITS, RISK_LEVELS
 
-    assert motion.MII_OK_PER_MIN == PERSONNEL_LIMITS["stanag4154"]["mii"]["limit"]
-    assert motion.MII_FAIL_PER_MIN == next(lim for _, name, lim in RISK_LEVELS if name == "severe")
+    assert PERSONNEL_LIMITS["stanag4154"]["mii"]["limit"] == motion.MII_OK_PER_MIN
+    assert next(lim for _, name, lim in RISK_LEVELS if name == "severe") == motion.MII_FAIL_PER_MIN
 
 
 def test_mii_without_a_graham_rate_is_not_judged(full_inputs):
@@ -412,3 +413,43 @@ def test_summary_lists_the_stages_by_name_whatever_the_run_order(full_inputs):
     sec = build_summary_section(dataclasses.replace(full_inputs, summary=summ))
     stages = [t for t in sec.tables if t.columns[0] == "stage"][0].rows
     assert stages == [["angles", "skipped", "no cameras"], ["ingest_imu", "done", ""], ["sync", "done", ""]]
+
+
+def test_damage_without_a_position_says_no_position():
+    led = {"source": "cam2", "good": 917, "damaged": 10,
+           "kinds": {"field_order_reversed": {"count": 1, "first_offset": None, "unit": "field"},
+                     "no_led": {"count": 9, "first_offset": 71, "unit": "field"}}}
+    text = quality.describe_damage({"led": led})
+    assert text == "led: field_order_reversed x1; no_led x9 (first at field 71)" and "None" not in text
+
+
+def test_sync_table_counts_each_devices_events_and_shows_held_rates():
+    # as sync.json holds them: the events under the final clocks at the top level, each clock its own records
+    events = ([{"device": "cam2", "kind": k, "t_device": 1.0 + i, "t_trial": 0.4 + i, "residual_s": 0.001}
+               for i in range(6) for k in ("led_on", "led_off")]
+              + [{"device": "cam1", "kind": "switch", "t_device": 3.0, "t_trial": 2.7, "residual_s": -0.002}] * 2)
+    refine = [{"kind": "bundle_refinement", "offset_s": -0.003, "rate": 0.0, "t_ref_s": 12.8}]
+    clocks = {"ship": {"offset_s": 0.0, "offset_sigma_s": 0.0, "rate": 1.0, "rate_sigma": 0.0, "events": []},
+              "cam1": {"offset_s": -0.32, "offset_sigma_s": 0.002, "rate": 1.0, "rate_sigma": 0.0, "events": refine},
+              "cam2": {"offset_s": -0.62, "offset_sigma_s": 0.0025, "rate": 1.00002, "rate_sigma": 3e-6,
+                       "events": refine}}
+    r = ReportInputs("t", {"sync": {"max_offset_sigma_s": 0.0025}}, sync={"reference": "ship", "clocks": clocks,
+                                                                           "events": events})
+    rows = _table(quality.build_sync_section(r), "device")
+    assert rows["cam2"][3:] == ["20", "3", "12", "1 bundle_refinement"]
+    assert rows["cam1"][3:] == ["held", "held", "2", "1 bundle_refinement"]
+    assert rows["ship"][3:] == ["held", "held", "0", "none"]
+
+
+def test_spectra_units_and_the_window_actually_used(full_inputs):
+    assert motion.psd_unit("m/s^2") == "(m/s^2)^2/Hz" and motion.psd_unit("deg") == "deg^2/Hz"
+    sec = motion.build_ship_section(full_inputs)  # 90 s at 100 Hz: 60 s windows
+    psd = next(f for f in sec.figures if f.id == "fig-ship-psd")
+    assert "PSD acc_y [(m/s^2)^2/Hz]" in _svg_texts(psd.svg) and "PSD roll [deg^2/Hz]" in _svg_texts(psd.svg)
+    assert "Hann windows of 60 s, at most 60 s or the whole record" in psd.caption
+    short = {k: s.replace(data=s.data.iloc[:2400]) if k.startswith("ship_") else s
+             for k, s in full_inputs.streams.items()}
+    psd = next(f for f in motion.build_ship_section(dataclasses.replace(full_inputs, streams=short)).figures
+               if f.id == "fig-ship-psd")
+    n = len(short["ship_at_subject"])
+    assert f"Hann windows of {format_value(n * 0.01, 3)} s," in psd.caption and "60 s windows" not in psd.caption

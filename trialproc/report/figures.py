@@ -138,10 +138,16 @@ def panels_svg(panels: Sequence[Panel], *, width_in: float = 10.0, panel_height_
     with matplotlib.rc_context({"svg.fonttype": "none", "svg.hashsalt": _salt(panels)}):
         fig = Figure(figsize=(width_in, panel_height_in * rows), layout="constrained")
         axes = fig.subplots(rows, columns, squeeze=False)
+        labelled = []
         for k, p in enumerate(panels):
-            _draw_panel(axes[k // columns][k % columns], p, points_per_line)
+            ax = axes[k // columns][k % columns]
+            labelled.append((ax, _draw_panel(ax, p, points_per_line)))
         for k in range(len(panels), rows * columns):
             axes[k // columns][k % columns].set_visible(False)
+        # the layout is known only once drawn: then the reference-line labels are put where they fit
+        fig.draw_without_rendering()
+        for ax, labels in labelled:
+            _place_hline_labels(ax, labels)
         buf = io.StringIO()
         fig.savefig(buf, format="svg", dpi=100, metadata={"Date": None, "Creator": "trialproc"})
     text = buf.getvalue()
@@ -174,8 +180,51 @@ def _salt(panels: Sequence[Panel]) -> str:
     return h.hexdigest()[:16]
 
 
-def _draw_panel(ax: Any, p: Panel, points_per_line: int) -> None:
-    """One axes: curves (decimated), reference lines, labels, legend."""
+#: gap between a reference line and its label, and between stacked labels, pt
+_LABEL_GAP_PT = 1.5
+_LABEL_BOX = {"boxstyle": "square,pad=0.15", "facecolor": "white", "edgecolor": "none", "alpha": 0.8}
+
+
+def _place_hline_labels(ax: Any, labels: Sequence[tuple[float, Any]]) -> None:
+    """Put each horizontal line's label just above its line (below it near the top), inside the axes, stacked
+    so that no two overlap; a label moved off its line gets a thin leader to it.
+
+    ``labels`` are ``(y in data units, Text)``, the texts at the right edge of the axes; the figure has been laid
+    out (``draw_without_rendering``), so the axes' size in points is final.
+    """
+    if not labels:
+        return
+    scale = 72.0 / ax.figure.dpi
+    box = ax.get_window_extent()
+    top = box.height * scale
+    items = []
+    for yv, text in labels:
+        y_pt = (ax.transData.transform((0.0, yv))[1] - box.y0) * scale
+        h = text.get_window_extent().height * scale + 2 * _LABEL_GAP_PT
+        want = y_pt + _LABEL_GAP_PT if y_pt + _LABEL_GAP_PT + h <= top else y_pt - _LABEL_GAP_PT - h
+        items.append([max(0.0, want), h, y_pt, text])
+    items.sort(key=lambda it: it[0])
+    for a, b in zip(items[:-1], items[1:], strict=True):  # push up what overlaps the label below it
+        b[0] = max(b[0], a[0] + a[1])
+    if items and items[-1][0] + items[-1][1] > top:  # then down again from the top edge
+        items[-1][0] = top - items[-1][1]
+        for a, b in zip(items[-2::-1], items[:0:-1], strict=True):
+            a[0] = min(a[0], b[0] - a[1])
+    for bottom, h, y_pt, text in items:
+        text.set_y(bottom + _LABEL_GAP_PT)
+        if not (bottom - 2 * _LABEL_GAP_PT <= y_pt <= bottom + h + _LABEL_GAP_PT):
+            # moved off its line: a leader from the label's left end down (or up) to the line
+            x_pt = box.width * scale - text.get_window_extent().width * scale - 4.0
+            edge = bottom if y_pt < bottom else bottom + h
+            ax.plot([x_pt / (box.width * scale)] * 2, [y_pt / top, edge / top], transform=ax.transAxes,
+                    color="#888", lw=0.5, clip_on=False)
+
+
+def _draw_panel(ax: Any, p: Panel, points_per_line: int) -> list[tuple[float, Any]]:
+    """One axes: curves (decimated), reference lines, labels, legend; returns the horizontal lines' labels.
+
+    The labels are placed by :func:`_place_hline_labels` once the figure is laid out.
+    """
     for i, ln in enumerate(p.lines):
         c = _COLORS[i % len(_COLORS)]
         if p.bars:
@@ -188,14 +237,22 @@ def _draw_panel(ax: Any, p: Panel, points_per_line: int) -> None:
                     rasterized=len(x) > 300)
         else:
             ax.plot(x, y, ln.style, lw=1.0, color=c, label=ln.label or None)
+    labels = []
     for yv, lab in p.hlines:
         ax.axhline(yv, color="#888", lw=0.8, ls=":")
-        ax.annotate(lab, (1.0, yv), xycoords=("axes fraction", "data"), ha="right", va="bottom", fontsize=7,
-                    color="#555")
+        if lab:
+            # at the right edge, in points from the axes' bottom: _place_hline_labels sets the height
+            text = ax.annotate(lab, (1.0, 0.0), xycoords="axes fraction", xytext=(-2.0, 0.0),
+                               textcoords="offset points", ha="right", va="bottom", fontsize=7, color="#555",
+                               bbox=_LABEL_BOX, zorder=5)
+            labels.append((float(yv), text))
     for xv, lab in p.vlines:
         ax.axvline(xv, color="#b03a2e", lw=0.8, ls="--")
-        ax.annotate(lab, (xv, 1.0), xycoords=("data", "axes fraction"), ha="left", va="top", fontsize=7,
-                    color="#b03a2e", rotation=90)
+        if lab:
+            # beside its line (right of it, from the top), on a white ground so the curves do not cross it
+            ax.annotate(lab, (xv, 1.0), xycoords=("data", "axes fraction"), xytext=(3.0, -3.0),
+                        textcoords="offset points", ha="left", va="top", fontsize=7, color="#b03a2e",
+                        bbox=_LABEL_BOX, zorder=5)
     if p.xticklabels:
         many = len(p.xticklabels) > 6  # long category names overlap: slant them
         ax.set_xticks(np.arange(len(p.xticklabels)), list(p.xticklabels), rotation=35 if many else 0,
@@ -216,3 +273,4 @@ def _draw_panel(ax: Any, p: Panel, points_per_line: int) -> None:
     ax.grid(True, lw=0.3, alpha=0.6)
     if any(ln.label for ln in p.lines):
         ax.legend(fontsize=7, loc="best", frameon=False)
+    return labels

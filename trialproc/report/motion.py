@@ -20,7 +20,7 @@ from ._common import DEG, ReportInputs, format_value, resample_onto, sample_step
 from .figures import Line, Panel, panels_svg
 from .html import Figure, Section, Table
 
-__all__ = ["build_ship_section", "build_alpha_section", "build_mii_section", "criteria_rows", "mii_verdict",
+__all__ = ["build_ship_section", "build_alpha_section", "build_mii_section", "criteria_rows", "mii_verdict", "psd_unit",
            "MII_OK_PER_MIN", "MII_FAIL_PER_MIN"]
 
 #: MII rate up to which the MII verdict is ``ok``, 1/min: NATO STANAG 4154's personnel limit (Stevens & Parsons
@@ -37,12 +37,25 @@ _SHIP_COLUMNS = (("roll", "deg", DEG), ("pitch", "deg", DEG), ("acc_x", "m/s^2",
                  ("acc_z", "m/s^2", 1.0))
 
 
+#: longest Welch window of the ship spectra, s (a shorter record is one window)
+_PSD_WINDOW_S = 60.0
+
+
+def _psd_window(n: int, dt: float) -> int:
+    """Samples per Welch window: up to :data:`_PSD_WINDOW_S`, at least 64, at most the record."""
+    return int(min(n, max(64, round(_PSD_WINDOW_S / dt))))
+
+
 def _spectrum(x: NDArray[np.float64], dt: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Welch PSD with Hann windows of up to 60 s (or the whole record), mean removed."""
+    """Welch PSD with Hann windows of :func:`_psd_window` samples, mean removed."""
     x = x[np.isfinite(x)]
-    nper = int(min(len(x), max(64, round(60.0 / dt))))
-    f, p = signal.welch(x - x.mean(), fs=1 / dt, nperseg=nper)
+    f, p = signal.welch(x - x.mean(), fs=1 / dt, nperseg=_psd_window(len(x), dt))
     return np.asarray(f, dtype=np.float64), np.asarray(p, dtype=np.float64)
+
+
+def psd_unit(unit: str) -> str:
+    """The unit of a power spectral density of a quantity in ``unit``: ``deg^2/Hz``, ``(m/s^2)^2/Hz``."""
+    return f"({unit})^2/Hz" if any(c in unit for c in "/^ *") else f"{unit}^2/Hz"
 
 
 def _ship_time_figure(s: Stream, raw: Stream | None) -> Figure:
@@ -65,6 +78,7 @@ def _ship_psd_figure(s: Stream, raw: Stream | None, band: Sequence[float] | None
     dt = sample_step(s.t)
     f_max = max(3.0, 1.5 * float(band[1])) if band else 3.0
     panels = []
+    windows: set[float] = set()
     for col, unit, k in (("roll", "deg", DEG), ("acc_y", "m/s^2", 1.0), ("acc_z", "m/s^2", 1.0)):
         if col not in s.data or len(s) < 16:
             continue
@@ -73,7 +87,9 @@ def _ship_psd_figure(s: Stream, raw: Stream | None, band: Sequence[float] | None
         for lab, st in (("before", raw), ("after", s)):
             if st is None or col not in st.data:
                 continue
-            f, p = _spectrum(st.column(col) * k, sample_step(st.t))
+            x, step = st.column(col) * k, sample_step(st.t)
+            f, p = _spectrum(x, step)
+            windows.add(round(_psd_window(int(np.isfinite(x).sum()), step) * step, 6))
             keep = (f > 0) & (f <= f_max)
             peak = max(peak, float(p[keep].max()) if keep.any() else 0.0)
             lines.append(Line(f[keep], p[keep], lab))
@@ -82,13 +98,14 @@ def _ship_psd_figure(s: Stream, raw: Stream | None, band: Sequence[float] | None
         # an ideal filter leaves ~1e-30 outside the band; clip the log axis at 1e-6 of the peak
         lines = [Line(ln.x, np.maximum(ln.y, peak * 1e-6), ln.label) for ln in lines]
         vl = tuple((float(b), "") for b in band) if band else ()
-        panels.append(Panel(lines, "frequency [Hz]", f"PSD {col} [{unit}^2/Hz]", logy=True, vlines=vl))
+        panels.append(Panel(lines, "frequency [Hz]", f"PSD {col} [{psd_unit(unit)}]", logy=True, vlines=vl))
     if not panels:
         return None
+    window = " or ".join(f"{format_value(w, 3)} s" for w in sorted(windows))
     return Figure(panels_svg(panels, columns=3, panel_height_in=2.4),
-                  "Spectra (Welch, Hann windows of 60 s): the energy should sit at the wave-encounter frequencies, "
-                  "inside the band-pass limits (dashed); what the filter removed is the gap between the curves.",
-                  "fig-ship-psd")
+                  f"Spectra (Welch, Hann windows of {window}, at most {format_value(_PSD_WINDOW_S)} s or the whole "
+                  "record): the energy should sit at the wave-encounter frequencies, inside the band-pass limits "
+                  "(dashed); what the filter removed is the gap between the curves.", "fig-ship-psd")
 
 
 def _to_page(value: Any, unit: str) -> tuple[str, str]:
@@ -354,7 +371,8 @@ def _mii_figure(labels: list[str], rates: NDArray[np.float64]) -> Figure:
     top = 1.2 * max(float(rates.max()), 0.5)
     panel = Panel([Line(np.arange(len(rates), dtype=float), rates, "")], "model and estimator", "MII rate [1/min]",
                   bars=True, xticklabels=labels,
-                  hlines=tuple((lim, name) for _, name, lim in RISK_LEVELS if lim <= top))
+                  hlines=tuple((lim, f"{name} ({format_value(lim)}/min)") for _, name, lim in RISK_LEVELS
+                               if lim <= top))
     return Figure(panels_svg([panel], width_in=min(10.0, 2.0 + 1.2 * len(rates)), panel_height_in=3.0),
                   "MII rate of each model and estimator against Graham's risk levels (dotted, thesis Table 2.7): "
                   "models that agree with each other and with the observed rate are credible.", "fig-mii")

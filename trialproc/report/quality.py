@@ -32,7 +32,16 @@ def describe_damage(damage: Mapping[str, Any] | None) -> str:
     kinds = d.get("kinds", {})
     if not kinds:
         return "none"
-    return "; ".join(f"{k} x{v['count']} (first at {v['unit']} {v['first_offset']})" for k, v in kinds.items())
+    return "; ".join(f"{k} x{v['count']}{_first_at(v)}" for k, v in kinds.items())
+
+
+def _first_at(entry: Mapping[str, Any]) -> str:
+    """`` (first at field 348)``; nothing for a kind without a position (a whole-file finding)."""
+    offset = entry.get("first_offset")
+    if offset is None:
+        return ""
+    unit = entry.get("unit")
+    return f" (first at {unit} {offset})" if unit else f" (first at {offset})"
 
 
 def _has_damage(damage: Mapping[str, Any] | None) -> bool:
@@ -165,6 +174,24 @@ def _residual_figure(events: Sequence[Mapping[str, Any]]) -> Figure | None:
                   "fig-sync-residuals")
 
 
+def _rate_cells(clock: Mapping[str, Any]) -> list[str]:
+    """``rate - 1`` and its sigma in ppm, or ``held`` twice for a rate kept at 1 without an uncertainty."""
+    rate, sigma = clock.get("rate", 1.0), clock.get("rate_sigma")
+    if float(rate) == 1.0 and (sigma is None or float(sigma) == 0.0):
+        return ["held", "held"]
+    return [format_value(1e6 * (float(rate) - 1.0), 4),
+            format_value(1e6 * float(sigma) if sigma is not None else None, 3)]
+
+
+def _own_events(clock: Mapping[str, Any]) -> str:
+    """The clock's own records by kind (``1 bundle_refinement``), ``none`` when it has none."""
+    kinds: dict[str, int] = {}
+    for e in clock.get("events", []) or []:
+        k = str(e.get("kind", "event")) if isinstance(e, Mapping) else "event"
+        kinds[k] = kinds.get(k, 0) + 1
+    return ", ".join(f"{n} {k}" for k, n in kinds.items()) or "none"
+
+
 def build_sync_section(r: ReportInputs) -> Section | None:
     """Synchronisation: clock offsets and rates with their uncertainty, events and their residuals.
 
@@ -179,9 +206,11 @@ def build_sync_section(r: ReportInputs) -> Section | None:
     if not clocks and not ssum:
         return None
     nan = float("nan")
+    per_device: dict[str, int] = {}
+    for e in events:
+        per_device[str(e.get("device", ""))] = per_device.get(str(e.get("device", "")), 0) + 1
     rows = [[dev, format_value(c.get("offset_s"), 7), format_value(1e3 * c.get("offset_sigma_s", nan), 3),
-             format_value(1e6 * (c.get("rate", 1.0) - 1.0), 4), format_value(1e6 * c.get("rate_sigma", nan), 3),
-             str(len(c.get("events", [])))] for dev, c in clocks.items()]
+             *_rate_cells(c), str(per_device.get(dev, 0)), _own_events(c)] for dev, c in clocks.items()]
     sig = ssum.get("max_offset_sigma_s")
     if sig is None and clocks:
         sig = max(float(c.get("offset_sigma_s", float("nan"))) for c in clocks.values())
@@ -190,8 +219,12 @@ def build_sync_section(r: ReportInputs) -> Section | None:
              f"uncertainty {format_value(1e3 * sig if sig is not None else None, 3)} ms (one field is 20 ms)."]
     tables = []
     if rows:
-        tables.append(Table(["device", "offset [s]", "sigma [ms]", "rate - 1 [ppm]", "sigma [ppm]", "events"], rows,
-                            "Offsets and rates of every clock with their 1-sigma uncertainty."))
+        tables.append(Table(["device", "offset [s]", "sigma [ms]", "rate - 1 [ppm]", "sigma [ppm]", "events",
+                             "clock corrections"], rows,
+                            "Offsets and rates of every clock with their 1-sigma uncertainty; a rate \"held\" was "
+                            "not estimated (kept at 1, no uncertainty). Events: this device's entries in the event "
+                            "table below; clock corrections: what the clock itself records (a bundle refinement of "
+                            "a camera's offset)."))
     if events:
         tables.append(_event_table(events))
     fig = _residual_figure(events)
