@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -58,3 +59,24 @@ def test_lost_samples_and_a_one_second_gap_cost_only_themselves(tmp_path: Path) 
         assert np.abs(x - y).max() < 0.02 * np.abs(y).max(), c
     share = deck.bridged_share()
     assert share == 96 / kept  # 48 lost samples flag their two neighbours each
+
+
+def test_the_deck_motion_stage_states_the_bridged_share(tmp_path: Path) -> None:
+    from trialproc.cli import main
+    from trialproc.io.streams import read_stream
+
+    trial = tmp_path / "trial"
+    (trial / "imu").mkdir(parents=True)
+    kept, _ = _damaged_copy(TRIAL / "imu" / "ship_mtig_00500A1B.txt", trial / "imu" / "ship.txt", seed=17)
+    text = (TRIAL / "trial.toml").read_text()
+    head = text[:text.index("[[imu]]")]
+    ship = text[text.index("[[imu]]"):text.index("[[imu]]", text.index("[[imu]]") + 1)]
+    processing = text[text.index("[processing]"):text.index("[model]")]
+    (trial / "trial.toml").write_text(head + ship.replace("ship_mtig_00500A1B.txt", "ship.txt") + processing)
+    (tmp_path / "p.toml").write_text('[pipeline]\nname = "deck"\nstages = ["ingest_imu", "deck_motion"]\n')
+    assert main(["process", str(trial), "--pipeline", str(tmp_path / "p.toml"), "--quiet"]) == 0
+    summary = json.loads((trial / "out" / "summary.json").read_text())
+    assert summary["deck_motion"]["bridged_share"] == 96 / kept
+    s = read_stream(trial / "out" / "streams" / "ship_at_subject.parquet")
+    assert len(s) == kept and np.isfinite(s.data.to_numpy()).all()
+    assert s.meta["bridged_share"] == 96 / kept
