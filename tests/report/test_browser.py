@@ -119,3 +119,58 @@ def test_processed_synthetic_trial_report_in_chromium(browser, synthetic_trial, 
     import cv2
 
     assert cv2.imwrite(str(tmp_path / "report.png"), browser.screenshot()[:, :, ::-1])
+
+
+_VERDICTS = """JSON.stringify(Array.from(document.querySelectorAll('main > section')).map(s => ({
+  id: s.id, title: s.querySelector('h2').firstChild.data, badge: s.querySelector('h2 .badge').textContent,
+  open: s.querySelector(':scope > details').open,
+  links: Array.from(s.querySelectorAll(':scope > details > p a')).map(a => a.getAttribute('href'))})))"""
+
+
+def _check_verdicts(browser: Any, page: Path) -> list[dict[str, Any]]:
+    """The summary's badge, as the browser shows it, is the worst section's, and it links to the sections
+    that set it; every section starts open."""
+    browser.open(page)
+    assert browser.problems() == []
+    secs: list[dict[str, Any]] = json.loads(browser.evaluate(_VERDICTS))
+    order = ["info", "ok", "warn", "fail"]
+    summary, others = secs[0], secs[1:]
+    worst = max((s["badge"] for s in others), key=order.index)
+    assert summary["title"] == "Trial summary" and summary["badge"] == worst
+    assert summary["links"] == [f"#{s['id']}" for s in others if s["badge"] == worst]
+    assert all(s["open"] for s in secs)
+    return secs
+
+
+def test_summary_verdict_is_the_worst_sections_in_the_browser(browser, full_report, make_inputs, tmp_path):
+    from trialproc.report.build import build_report
+
+    page = tmp_path / "report.html"
+    page.write_text(render_html(full_report), encoding="utf-8")
+    assert _check_verdicts(browser, page)[0]["badge"] == "warn"
+    failing = tmp_path / "moved.html"  # a camera knocked during the trial fails the orientation
+    failing.write_text(render_html(build_report(make_inputs(moved=True))), encoding="utf-8")
+    secs = _check_verdicts(browser, failing)
+    assert secs[0]["badge"] == "fail" and secs[0]["links"] == ["#camera-orientation"]
+
+
+def test_processed_trial_verdict_in_the_browser(browser, processed_imu_trial):
+    # the sample trial's ship IMU processed by the real pipeline: its MII rate fails (Graham's severe level)
+    secs = _check_verdicts(browser, processed_imu_trial / "out" / "report.html")
+    mii = next(s for s in secs if s["title"] == "Motion Induced Interruptions")
+    assert secs[0]["badge"] == mii["badge"]
+
+
+def test_sections_fold_and_their_figures_with_them(browser, full_report, tmp_path):
+    page = tmp_path / "report.html"
+    page.write_text(render_html(full_report), encoding="utf-8")
+    browser.open(page)
+    shown = 'Array.from(document.querySelectorAll("#ship-motion figure")).map(f => f.checkVisibility())'
+    height = 'document.querySelector("#ship-motion").getBoundingClientRect().height'
+    open_height = browser.evaluate(height)
+    assert browser.evaluate(shown) == [True, True] and open_height > 500
+    browser.evaluate('document.querySelector("#ship-motion > details > summary").click()')
+    assert browser.evaluate('document.querySelector("#ship-motion > details").open') is False
+    assert browser.evaluate(shown) == [False, False] and browser.evaluate(height) < 80
+    # the title and the badge stay in view while folded
+    assert browser.evaluate('document.querySelector("#ship-motion h2").getBoundingClientRect().height') > 10

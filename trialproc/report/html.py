@@ -72,7 +72,9 @@ header{background:#0f3b5f;color:#fff;padding:18px 32px}header h1{margin:0;font-s
 header p{margin:4px 0 0;opacity:.85}nav{padding:8px 32px;background:#e3e9f0;font-size:13px}
 nav a{margin-right:14px;color:#0f3b5f;text-decoration:none}main{padding:8px 32px 40px;max-width:1200px}
 section{background:#fff;border-radius:6px;margin:18px 0;padding:14px 22px;box-shadow:0 1px 2px rgba(0,0,0,.08)}
-section h2{font-size:18px;margin:4px 0 10px}.badge{font-size:11px;padding:2px 8px;border-radius:9px;margin-left:8px;
+section h2{font-size:18px;margin:4px 0 10px;display:inline}section>details>summary{cursor:pointer;margin:4px 0 10px}
+section>details:not([open])>summary{margin-bottom:0}
+.badge{font-size:11px;padding:2px 8px;border-radius:9px;margin-left:8px;
 vertical-align:middle;color:#fff}.ok{background:#2e7d32}.warn{background:#e08a00}.fail{background:#c62828}
 .info{background:#607d8b}table{border-collapse:collapse;margin:8px 0 14px;font-size:13px}
 th,td{border-bottom:1px solid #dde3ea;padding:4px 10px;text-align:right}th{background:#f0f3f7}
@@ -129,13 +131,16 @@ def render_html(data: ReportData) -> str:
     str
         One self-contained document: CSS inline, figures as inline SVG, no script
         and no reference to anything outside the file. Figures are numbered in page order.
+        Each section folds under its title and badge (HTML ``<details>``, open at first).
     """
     nav = "".join(f'<a href="#{anchor(s.title)}">{html.escape(s.title)}<span class="dot {s.status}"></span></a>'
                   for s in data.sections)
     parts = []
     n_fig = 0
     for s in data.sections:
-        body = [f'<h2>{html.escape(s.title)}<span class="badge {s.status}">{s.status}</span></h2>']
+        # each section folds (<details>, open to start with) under its title and verdict; no script needed
+        body = [f'<details open><summary><h2>{html.escape(s.title)}<span class="badge {s.status}">{s.status}</span>'
+                '</h2></summary>']
         body += [_paragraph(p) for p in s.paragraphs]
         body += [_table(t) for t in s.tables]
         for f in s.figures:
@@ -143,7 +148,7 @@ def render_html(data: ReportData) -> str:
             n_fig += 1
             body.append(f'<figure class="plot"{fid}>{f.svg}<figcaption><b>Figure {n_fig}.</b> '
                         f'{html.escape(f.caption)}</figcaption></figure>')
-        parts.append(f'<section id="{anchor(s.title)}">' + "".join(body) + "</section>")
+        parts.append(f'<section id="{anchor(s.title)}">' + "".join(body) + "</details></section>")
     return (
         "<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\">"
         f"<title>{html.escape(data.title)}</title><style>{_CSS}</style></head><body>"
