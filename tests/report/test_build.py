@@ -218,6 +218,14 @@ def test_mii_section(full_report):
     assert "Graham, any mode" in texts and "boccadamo rice" in texts
     assert any("Graham's rigid-body estimate: 0.4 MII/min" in p for p in sec.paragraphs)
     assert sec.status == "ok"  # 0.4/min is under STANAG 4154's 1/min
+    # the caption names the models the stage ran, and no other
+    assert sec.tables[0].caption.startswith("What the mii stage ran: graham (1 estimator), boccadamo (1 estimator), "
+                                            "active (1 estimator);")
+    only_graham = [{"model": "Graham", "estimator": f"tipping_{k}", "count": 0, "per_minute": 0.0,
+                    "risk": "negligible"} for k in ("port", "starboard")]
+    r = ReportInputs("t", {"mii": {"table": only_graham, "graham_per_minute": 0.0, "graham_risk": "negligible"}})
+    cap = motion.build_mii_section(r).tables[0].caption
+    assert cap.startswith("What the mii stage ran: Graham (2 estimators);") and "Boccadamo" not in cap
 
 
 @pytest.mark.parametrize(("rate", "risk", "verdict"), [

@@ -351,8 +351,12 @@ def build_mii_section(r: ReportInputs) -> Section | None:
     if obs.get("rate_per_min") is not None:
         labels.append("observed")
         rates.append(float(obs["rate_per_min"]))
+    models: dict[str, int] = {}
+    for e in table:
+        models[str(e["model"])] = models.get(str(e["model"]), 0) + 1
+    ran = ", ".join(f"{m} ({n} estimator{'s' if n > 1 else ''})" for m, n in models.items())
     tables = [Table(["model", "estimator", "events", "per minute", "risk level"], rows,
-                    "Graham's rigid body, Boccadamo's controlled pendulum and the active model.")]
+                    f"What the mii stage ran: {ran}; risk levels of Graham (1990), thesis Table 2.7.")]
     pred = comp.get("predicted") or {}
     if pred:
         tables.append(Table(["prediction", "events", "per minute", "hits", "misses", "false alarms"],
