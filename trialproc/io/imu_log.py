@@ -23,7 +23,7 @@ from typing import Any
 
 from ..errors import FormatError, MissingInputError
 from ..types import Damage, Stream
-from .xsens_log import XsensLog
+from .xsens_log import UNKNOWN_DEVICE, XsensLog
 from .xsens_mtb import LegacyMode
 
 __all__ = ["read_imu_log", "read_trial_imu", "TrialImu", "sniff_imu_log", "KINDS"]
@@ -107,6 +107,7 @@ def read_imu_log(
     strict: bool = False,
     device: str | None = None,
     output_mode: LegacyMode | None = None,
+    rate_hz: float | None = None,
 ) -> tuple[XsensLog, Damage]:
     """Read any Xsens log trialproc knows.
 
@@ -122,6 +123,10 @@ def read_imu_log(
         (logs that do not name their device).
     output_mode : MTConfiguration or (mode, settings[, rate_hz]), optional
         Layout of legacy MTData when the log holds no Configuration message.
+    rate_hz : float, optional
+        ASCII exports: the update rate, for exports without SampleTimeFine
+        whose header gives no rate (no rate line, or "Update Rate: Various");
+        other logs carry their own time base and ignore it.
 
     Returns
     -------
@@ -155,7 +160,7 @@ def read_imu_log(
     if kind == "text":
         from .xsens_ascii import read_xsens_ascii
 
-        return read_xsens_ascii(p, strict=strict)
+        return read_xsens_ascii(p, strict=strict, rate_hz=rate_hz)
     raise FormatError(p, 0, _what_it_is(head, ext), _hint(ext, head))
 
 
@@ -210,8 +215,15 @@ class TrialImu:
         }
 
 
-def read_trial_imu(path: str | Path, /, *, imu_id: str, device: str | None = None) -> TrialImu:
+def read_trial_imu(
+    path: str | Path, /, *, imu_id: str, device: str | None = None, rate_hz: float | None = None
+) -> TrialImu:
     """Read one trial IMU log: every device, the named one kept as the IMU's stream.
+
+    Which device is the IMU's never depends on the file name: a log that
+    holds one device needs no id (``device``, when given, names it if the log
+    does not: old MT Software exports, renamed files); a log of several
+    devices keeps ``device``, by default the one with most samples.
 
     Parameters
     ----------
@@ -220,7 +232,11 @@ def read_trial_imu(path: str | Path, /, *, imu_id: str, device: str | None = Non
     imu_id : str
         The ``[[imu]].id`` (the stream's ``source``).
     device : str, optional
-        Device id to keep (case-insensitive); default the device with most samples.
+        Device id to keep (case-insensitive), or the id of the only device of
+        a log that does not name it.
+    rate_hz : float, optional
+        Update rate of an ASCII export without a time base (no
+        SampleTimeFine, no or a "Various" rate line); see :func:`read_imu_log`.
 
     Returns
     -------
@@ -231,17 +247,29 @@ def read_trial_imu(path: str | Path, /, *, imu_id: str, device: str | None = Non
     MissingInputError, FormatError
         As :func:`read_imu_log`.
     InputError
-        ``device`` is not in the log.
+        ``device`` is not in the log, and the log is not one unnamed device.
     """
+    from ..errors import InputError
+
     p = Path(path)
-    log, damage = read_imu_log(p)  # every device: a second, deck-fixed one helps sync
-    key = device.upper() if device else max(log.devices, key=lambda k: len(log.devices[k]))
-    stream = log.device(key)
-    stream = stream.replace(source=imu_id, meta={**stream.meta, "file": p.name, "format": log.format,
-                                                 "device_id": key})
-    others = {dev: other.replace(source=f"{imu_id}/{dev}") for dev, other in log.devices.items()
+    log, damage = read_imu_log(p, rate_hz=rate_hz)  # every device: a second, deck-fixed one helps sync
+    devices = dict(log.devices)
+    if device is not None:
+        key = device.upper()
+        if key not in devices:
+            if list(devices) != [UNKNOWN_DEVICE]:
+                raise InputError(f"{p}: no device {device!r} (holds {sorted(devices)}); "
+                                 "set [[imu]].device to one of them")
+            devices = {key: devices[UNKNOWN_DEVICE]}  # the manifest names the log's only, unnamed device
+    else:
+        key = max(devices, key=lambda k: len(devices[k]))
+    stream = devices[key]
+    frame = f"sensor:{key}" if stream.frame == f"sensor:{UNKNOWN_DEVICE}" else stream.frame
+    stream = stream.replace(source=imu_id, frame=frame,
+                            meta={**stream.meta, "file": p.name, "format": log.format, "device_id": key})
+    others = {dev: other.replace(source=f"{imu_id}/{dev}") for dev, other in devices.items()
               if dev != key and len(other) and "/" not in dev}
-    return TrialImu(stream, others, damage, log.format, tuple(sorted(log.devices)), p.name)
+    return TrialImu(stream, others, damage, log.format, tuple(sorted(devices)), p.name)
 
 
 def _what_it_is(head: bytes, ext: str) -> str:

@@ -26,7 +26,10 @@ from typing import Any
 
 from ..types import Stream
 
-__all__ = ["XsensLog", "CANONICAL_UNITS"]
+__all__ = ["XsensLog", "CANONICAL_UNITS", "UNKNOWN_DEVICE"]
+
+#: the device key of a log that does not name its device (no id in its stream, header or file name)
+UNKNOWN_DEVICE = "unknown"
 
 #: canonical column name -> SI unit
 CANONICAL_UNITS: Mapping[str, str] = {
@@ -86,7 +89,7 @@ class XsensLog:
             if len(self.devices) != 1:
                 raise InputError(f"{self.path}: holds devices {sorted(self.devices)}; name one")
             return next(iter(self.devices.values()))
-        key = device_id.upper()
+        key = device_id.upper() if device_id.upper() in self.devices else device_id
         if key not in self.devices:
             raise InputError(f"{self.path}: no device {device_id!r} (holds {sorted(self.devices)})")
         return self.devices[key]
