@@ -27,6 +27,7 @@ from __future__ import annotations
 import logging
 import shutil
 import subprocess
+from bisect import bisect_left, bisect_right
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from fractions import Fraction
@@ -209,8 +210,22 @@ def _luma(frame: Any) -> NDArray[np.uint8]:
     return np.asarray(frame.to_ndarray(format="gray"), dtype=np.uint8)
 
 
-def _decode_av(path: Path, threads: int) -> Iterator[tuple[NDArray[np.uint8], float]]:
-    """Yield (luma, time_s) per decoded frame.
+@dataclass(frozen=True)
+class _Corrupt:
+    """A packet the decoder refused: where it sits in the file and when it was due."""
+
+    pos: int | None
+    time_s: float
+    error: str
+
+
+def _decode_av(path: Path, threads: int) -> Iterator[tuple[NDArray[np.uint8], float] | _Corrupt]:
+    """Yield (luma, time_s) per decoded frame, and a :class:`_Corrupt` per refused packet.
+
+    Packets are demuxed and decoded one at a time, so a packet the decoder
+    refuses (``InvalidDataError`` and the other FFmpeg errors) costs that
+    packet only: decoding resumes at the next packet, as the ffmpeg tool does.
+    A demuxer error ends the file (nothing after it can be found).
 
     More than one thread (or 0, FFmpeg's choice) means frame threading: the
     camcorder/x264 streams hold one slice per frame, so slice threading (PyAV's
@@ -227,18 +242,80 @@ def _decode_av(path: Path, threads: int) -> Iterator[tuple[NDArray[np.uint8], fl
         if n_threads != 1:
             s.thread_type = "FRAME"
         tb = s.time_base or Fraction(1, 1000)
-        try:
-            for frame in container.decode(s):
+        # only the AVI demuxer numbers the packets it finds; others stamp them from their own tables
+        true_ts = _index_timestamps(s) if "avi" in str(container.format.name).split(",") else {}
+        listed = sorted((ts, pos) for pos, ts in true_ts.items())
+        listed_ts = [ts for ts, _ in listed]
+        prev_listed: int | None = None
+        packets = container.demux(s)
+        while True:
+            try:
+                packet = next(packets)
+            except StopIteration:
+                return
+            except av.error.FFmpegError as err:
+                log.warning("%s: demuxing stopped early: %s", path, err)
+                return
+            ts_listed = _restamp(packet, true_ts)
+            if ts_listed is not None:
+                # packets the index lists between this one and the last one found: their headers were destroyed
+                if prev_listed is not None:
+                    lo, hi = bisect_right(listed_ts, prev_listed), bisect_left(listed_ts, ts_listed)
+                    for ts_lost, pos_lost in listed[lo:hi]:
+                        yield _Corrupt(pos_lost, float(ts_lost * tb), "chunk header damaged, skipped by the demuxer")
+                prev_listed = ts_listed
+            try:
+                decoded = list(packet.decode())
+            except av.error.FFmpegError as err:
+                ts = packet.pts if packet.pts is not None else packet.dts
+                pos = int(packet.pos) if packet.pos is not None and packet.pos >= 0 else None
+                yield _Corrupt(pos, float(ts * tb) if ts is not None else float("nan"), str(err))
+                continue
+            for frame in decoded:
                 pts = frame.pts if frame.pts is not None else frame.dts
                 t = float(pts * tb) if pts is not None else float("nan")
                 yield _luma(frame), t
-        except av.error.FFmpegError as err:
-            log.warning("%s: decoding stopped early: %s", path, err)
     finally:
         container.close()
 
 
-def _decode_cv2(path: Path) -> Iterator[tuple[NDArray[np.uint8], float]]:
+def _index_timestamps(stream: Any) -> dict[int, int]:
+    """Byte position -> timestamp of every packet the AVI index (idx1) lists.
+
+    A demuxer that resynchronises after a damaged chunk header (AVI) numbers
+    the packets it still finds one after the other, so every frame after the
+    damage would be stamped one frame early per lost chunk; the index says
+    where each packet sits and when it is due.
+    """
+    out: dict[int, int] = {}
+    try:
+        entries = stream.index_entries
+        for e in entries:
+            out[int(e.pos)] = int(e.timestamp)
+    except (AttributeError, TypeError, ValueError):
+        return {}
+    return out
+
+
+def _restamp(packet: Any, true_ts: dict[int, int]) -> int | None:
+    """Give an intra-coded packet (pts equal to dts) the timestamp the index holds for its position.
+
+    Returns that timestamp, None when the packet is not one the index lists
+    (or not intra-coded: reordered packets keep the demuxer's stamps).
+    """
+    if not true_ts or packet.pos is None or packet.pos < 0 or packet.pts is None:
+        return None
+    if packet.dts is not None and packet.dts != packet.pts:
+        return None
+    # the index names a chunk by its header (AVI) or its payload (MP4); the packet by either
+    ts = true_ts.get(int(packet.pos), true_ts.get(int(packet.pos) - 8))
+    if ts is not None and ts != packet.pts:
+        packet.dts = ts
+        packet.pts = ts
+    return ts
+
+
+def _decode_cv2(path: Path) -> Iterator[tuple[NDArray[np.uint8], float] | _Corrupt]:
     import cv2
 
     cap = cv2.VideoCapture(str(path))
@@ -297,7 +374,10 @@ def iter_fields(
     damage : DamageCounter, optional
         Filled with ``dropped_frame`` (a gap of more than 1.5 frame periods
         between timestamps; counts the missing frames), ``duplicated_frame``
-        (a timestamp that does not advance; the frame is skipped) and
+        (a timestamp that does not advance; the frame is skipped),
+        ``corrupt_packets`` (packets the decoder refused, one frame each, first
+        at its frame index; the byte offset of each is logged; decoding resumes
+        at the next packet and later frames keep their own timestamps) and
         ``truncated_tail`` (fewer frames than declared or than expected).
     strict : bool
         Raise :class:`FormatError` on such damage instead of counting it.
@@ -339,15 +419,31 @@ def iter_fields(
     n_frames = 0
     prev_t: float | None = None
     last_t = float("nan")
-    for i_dec, (luma, t) in enumerate(frames):
+    n_corrupt = 0  # refused packets since the last frame kept: the frames of the gap they explain
+    i_dec = -1
+    for item in frames:
+        i_dec += 1
+        if isinstance(item, _Corrupt):
+            slot = (
+                int(round((item.time_s - info.start_time_s) * info.frame_rate))
+                if np.isfinite(item.time_s)
+                else i_dec
+            )
+            where = f"byte {item.pos}" if item.pos is not None else "unknown byte offset"
+            _damage(dmg, p, strict, "corrupt_packets", slot, 1, f"packet at {where} not decodable ({item.error})")
+            n_corrupt += 1
+            continue
+        luma, t = item
         if prev_t is not None and np.isfinite(t):
             d = t - prev_t
             if d <= 0.25 * nominal:
                 _damage(dmg, p, strict, "duplicated_frame", i_dec, 1, f"timestamp {t:.4f} s does not advance")
                 continue
             if d > 1.5 * nominal:
-                n_missing = int(round(d / nominal)) - 1
-                _damage(dmg, p, strict, "dropped_frame", i_dec, max(n_missing, 1), f"{d:.4f} s gap before {t:.4f} s")
+                n_missing = int(round(d / nominal)) - 1 - n_corrupt
+                if n_missing > 0:
+                    _damage(dmg, p, strict, "dropped_frame", i_dec, n_missing, f"{d:.4f} s gap before {t:.4f} s")
+        n_corrupt = 0
         prev_t = t
         last_t = t
         first = 0 if order == "tff" else 1
@@ -382,7 +478,9 @@ def _check_length(
 ) -> None:
     if n_frames == 0:
         raise FormatError(p, None, "video holds no decodable frame", _HINT)
-    if info.n_frames and n_frames + dmg.freeze().count("dropped_frame") < info.n_frames - 1:
+    lost = dmg.freeze()
+    explained = lost.count("dropped_frame") + lost.count("corrupt_packets")
+    if info.n_frames and n_frames + explained < info.n_frames - 1:
         _damage(
             dmg,
             p,
