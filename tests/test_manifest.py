@@ -182,3 +182,14 @@ def test_manifest_encoding_errors_name_the_byte(tmp_path):
         load_manifest(tmp_path)
     (tmp_path / "trial.toml").write_bytes(GOOD.encode("utf-8-sig"))  # a UTF-8 byte-order mark is fine
     assert load_manifest(tmp_path).subject.mass_kg == 77.3
+
+
+def test_imu_rate_hz_is_kept_and_checked(tmp_path):
+    assert load_manifest(_trial(tmp_path)).imu("ship").rate_hz is None
+    text = GOOD.replace('file = "imu/ship_mtig.txt"', 'file = "imu/ship_mtig.txt"\nrate_hz = 120', 1)
+    assert load_manifest(_trial(tmp_path, text)).imu("ship").rate_hz == 120.0
+    for bad, match in (("0", r"imu\[0\].rate_hz: expected a number > 0; got 0"),
+                       ('"fast"', r"imu\[0\].rate_hz: expected a finite number; got 'fast'")):
+        text = GOOD.replace('file = "imu/ship_mtig.txt"', f'file = "imu/ship_mtig.txt"\nrate_hz = {bad}', 1)
+        with pytest.raises(ManifestError, match=match):
+            load_manifest(_trial(tmp_path, text))

@@ -86,6 +86,7 @@ class ImuInfo:
     R_ship_from_sensor: tuple[tuple[float, float, float], ...] = _EYE
     device: str | None = None
     global_frame: str = "auto"  # auto | ENU | NED | NWU
+    rate_hz: float | None = None  # update rate of an ASCII export without a time base
 
 
 @dataclass(frozen=True)
@@ -432,6 +433,7 @@ def parse_manifest(doc: Mapping[str, Any], path: str | Path, *, check_files: boo
                 _rotation(sec, "R_ship_from_sensor"),
                 sec.string("device", None),
                 sec.string("global_frame", "auto", choices=("auto", "ENU", "NED", "NWU")),
+                sec.number("rate_hz", None, positive=True),
             )
         )
         sec.finish()

@@ -18,6 +18,9 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     parser.add_argument("--device", default=None, help="device id to keep (multi-device logs) or to give")
     parser.add_argument("--strict", action="store_true", help="fail at the first damage instead of recovering")
+    parser.add_argument("--rate-hz", type=float, default=None, metavar="HZ",
+                        help="update rate of an ASCII export without SampleTimeFine and without a single rate "
+                             "in its header (no rate line, or 'Update Rate: Various')")
 
 
 def describe_log(log: Any, damage: Any) -> dict[str, Any]:
@@ -28,10 +31,13 @@ def describe_log(log: Any, damage: Any) -> dict[str, Any]:
     for key, s in log.devices.items():
         t = s.t
         dt = np.diff(t)
-        rate = float(1.0 / np.median(dt)) if dt.size else None
+        # a log without a time base is indexed by sample number: no rate, a span in samples
+        in_samples = s.meta.get("time_unit") == "sample"
+        rate = float(1.0 / np.median(dt)) if dt.size and not in_samples else None
         devices[key] = {
             "samples": len(s),
             "rate_hz": None if rate is None else round(rate, 6),
+            "time_unit": "sample" if in_samples else "s",
             "t_start_s": float(t[0]) if t.size else None,
             "t_end_s": float(t[-1]) if t.size else None,
             "duration_s": float(t[-1] - t[0]) if t.size else 0.0,
@@ -67,12 +73,17 @@ def _text(d: dict[str, Any]) -> str:
         if key in ("items", "output_configuration", "skipped_topics", "topics") and v:
             vals = v if key != "output_configuration" else [f"{n} @ {r or 'max'}" for n, r in v]
             lines.append(f"{key}: " + ", ".join(str(x) for x in vals))
-        elif key in ("rate_hz", "time_source", "master_id", "output_mode", "output_settings", "messages"):
+        elif key in ("rate_hz", "rate_text", "time_source", "master_id", "output_mode", "output_settings", "messages"):
             lines.append(f"{key}: {v}")
     for key, s in d["devices"].items():
-        rate = "?" if s["rate_hz"] is None else f"{s['rate_hz']:.3f} Hz"
-        lines.append(f"device {key}: {s['samples']} samples at {rate}, t {s['t_start_s']} .. {s['t_end_s']} s "
-                     f"({s['duration_s']:.3f} s), frame {s['frame']} (global {s['global_frame']})")
+        if s["time_unit"] == "sample":
+            lines.append(f"device {key}: {s['samples']} samples, no time base (no SampleTimeFine, no single update "
+                         f"rate): sample numbers {s['t_start_s']:.0f} .. {s['t_end_s']:.0f}, give --rate-hz for "
+                         f"seconds; frame {s['frame']} (global {s['global_frame']})")
+        else:
+            rate = "?" if s["rate_hz"] is None else f"{s['rate_hz']:.3f} Hz"
+            lines.append(f"device {key}: {s['samples']} samples at {rate}, t {s['t_start_s']} .. {s['t_end_s']} s "
+                         f"({s['duration_s']:.3f} s), frame {s['frame']} (global {s['global_frame']})")
         lines.append("  columns: " + ", ".join(s["columns"]))
         if s["nan_counts"]:
             lines.append("  missing: " + ", ".join(f"{c} x{n}" for c, n in s["nan_counts"].items()))
@@ -87,7 +98,7 @@ def run(args: argparse.Namespace) -> int:
     """Read the log, print its description; 0 when sound, 0 too when damage was recovered."""
     from ..io.imu_log import read_imu_log
 
-    log, damage = read_imu_log(args.file, strict=args.strict, device=args.device)
+    log, damage = read_imu_log(args.file, strict=args.strict, device=args.device, rate_hz=args.rate_hz)
     d = describe_log(log, damage)
     print(json.dumps(d, indent=2, sort_keys=True) if args.json else _text(d))
     return 0

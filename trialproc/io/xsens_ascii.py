@@ -88,9 +88,12 @@ def _parse_header(comment_lines: list[str]) -> dict[str, Any]:
         if not v:
             continue  # a section title such as "General information:"
         if k in ("sample rate", "update rate", "output rate", "sampling rate", "sample frequency"):
+            hdr["rate_line"] = k
             m = _RATE_RE.search(v)
             if m:
                 hdr["rate_hz"] = float(m.group(1).replace(",", "."))
+            else:
+                hdr["rate_text"] = v  # "Various": several output rates, no single one
         elif k in ("deviceid", "device id"):
             hdr["device_ids"].extend(d.strip().upper() for d in v.split(",") if d.strip())
         elif k == "coordinate system":
@@ -129,8 +132,10 @@ def _pick_delimiter(path: Path, names_line: str, line_no: int) -> str:
     counts = {d: names_line.count(d) for d in ("\t", ";", ",")}
     best = max(counts, key=lambda d: counts[d])
     if counts[best] == 0:
+        if " " in names_line.strip():  # MT Manager's 'Space' delimiter (no column name holds a space)
+            return " "
         raise FormatError(
-            path, line_no, f"the column header {names_line[:60]!r} has no tab, ';' or ',' delimiter",
+            path, line_no, f"the column header {names_line[:60]!r} has no tab, ';', ',' or space delimiter",
             "export again from MT Manager with 'Tab' or 'Semicolon' as delimiter", unit="line",
         )
     return best
@@ -258,6 +263,11 @@ def _format_name(hdr: Mapping[str, Any]) -> str:
     if "mtm_version" in hdr:
         major = str(hdr["mtm_version"]).split(".")[0]
         return f"xsens-ascii/mtm{major}" if major.isdigit() else "xsens-ascii/mtm"
+    if "scenario" not in hdr and ("filter_profile" in hdr or "option_flags" in hdr
+                                  or hdr.get("rate_line") == "update rate"):
+        # MT Manager 4.x: "// Start Time / Update Rate / Filter Profile / Option Flags / Firmware Version",
+        # no version line; the 2009-era software writes "Sample rate" and "Scenario"
+        return "xsens-ascii/mtm4"
     if "start_time" in hdr or "scenario" in hdr or "rate_hz" in hdr:
         return "xsens-ascii/mt-software-2009"
     return "xsens-ascii/plain"
@@ -374,8 +384,8 @@ def _build_stream(
     _count_nan_runs(cols, lines, tally)
     units = {k: CANONICAL_UNITS[k] for k in cols}
     if not (rate or source == "sample_time_fine"):
-        log.warning("%s: no update rate and no SampleTimeFine; device %s time is in samples (pass rate_hz=)",
-                    path.name, dev)
+        log.warning("%s: no update rate and no SampleTimeFine; device %s time is in samples "
+                    "(give the rate: [[imu]].rate_hz, inspect --rate-hz)", path.name, dev)
     meta = {
         "device_id": dev,
         "rate_hz": rate,

@@ -497,10 +497,11 @@ def scan_body(
     dpos = np.flatnonzero(buf == code)
     raw = np.searchsorted(dpos, ends) - np.searchsorted(dpos, starts) + 1
     trailing = nonempty & (buf[np.maximum(ends - 1, 0)] == code) if len(buf) else nonempty
-    nfields = raw - trailing
     bad_chars = np.zeros(len(ends), dtype=bool)
     bad_chars[np.searchsorted(ends, np.flatnonzero(~_allowed_table(delim, hex_ids)[buf]), side="right")] = True
-    fit = nonempty & ~bad_chars & (nfields == n_names)
+    # one field per name (the last ones may be empty: columns without a value in that row), or one more
+    # after the trailing delimiter the old software ends every row with
+    fit = nonempty & ~bad_chars & ((raw == n_names) | (trailing & (raw == n_names + 1)))
     if not fit.any():
         _raise_undecodable(path, body, starts, ends, nonempty, n_names, delim, first_line)
     n_raw = int(np.bincount(raw[fit]).argmax())
@@ -545,7 +546,7 @@ def _quick_scan(body: bytes, *, delim: str, n_names: int, first_line: int, hex_i
     code = delim.encode()
     first = body[: body.find(b"\n")] if b"\n" in body else body
     n_raw = first.count(code) + 1
-    if n_raw - first.endswith(code) != n_names:
+    if n_raw != n_names and not (first.endswith(code) and n_raw == n_names + 1):
         return None
     n_lines = body.count(b"\n") + (0 if body.endswith(b"\n") else 1)
     if body.count(code) != n_lines * (n_raw - 1):
@@ -620,11 +621,11 @@ def _raise_undecodable(
         raise FormatError(path, line, "no data rows after the column header",
                           "the export is empty; export the recording again", unit="line")
     i = int(rows[0])
-    text = body[starts[i]: ends[i]].decode("utf-8", errors="replace").rstrip()
-    counts = {d: text.count(d) for d in ("\t", ";", ",")}
+    text = body[starts[i]: ends[i]].decode("utf-8", errors="replace").rstrip("\r\n")
+    counts = {d: text.count(d) for d in ("\t", ";", ",", " ")}
     row_delim = max(counts, key=lambda d: counts[d])
-    shown = {"\t": "tabs", ";": "';'", ",": "','"}
-    n_row = text.rstrip(delim).count(delim) + 1
+    shown = {"\t": "tabs", ";": "';'", ",": "','", " ": "spaces"}
+    n_row = text.count(delim) + 1 - (text.endswith(delim) and text.count(delim) + 1 > n_names)
     what = f"data row has {n_row} field(s) but the column header names {n_names}"
     if counts[row_delim] and row_delim != delim and counts[delim] == 0:
         hint = f"the rows are separated by {shown[row_delim]} but the column header by {shown[delim]}; export again"

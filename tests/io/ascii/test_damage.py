@@ -140,11 +140,15 @@ def test_rows_with_another_delimiter_than_the_header(real: dict[str, Path], muta
         read_xsens_ascii(mutate(real["06a"], rows_semicolon))
 
 
-def test_space_separated_header_refused(tmp_path: Path) -> None:
-    (tmp_path / "s.txt").write_bytes(b"// Sample rate: 50.0Hz\nCounter Acc_X Acc_Y\n1 2 3\n")
-    with pytest.raises(FormatError, match=r"s.txt at line 2: the column header 'Counter Acc_X Acc_Y' has no tab.*"
-                                          r"export again from MT Manager"):
-        read_xsens_ascii(tmp_path / "s.txt")
+def test_space_separated_export_is_read_and_a_header_without_delimiter_refused(tmp_path: Path) -> None:
+    (tmp_path / "s.txt").write_bytes(b"// Sample rate: 50.0Hz\nCounter Acc_X Acc_Y\n1 2 3\n2 4 5\n")
+    log, _ = read_xsens_ascii(tmp_path / "s.txt")
+    assert log.header["delimiter"] == " "
+    np.testing.assert_array_equal(log.device().column("acc_y"), [3.0, 5.0])
+    (tmp_path / "one.txt").write_bytes(b"// Sample rate: 50.0Hz\nCounter\n1\n")
+    with pytest.raises(FormatError, match=r"one.txt at line 2: the column header 'Counter' has no tab, ';', ',' or "
+                                          r"space delimiter.*export again from MT Manager"):
+        read_xsens_ascii(tmp_path / "one.txt")
 
 
 def test_no_known_column_names_the_line(tmp_path: Path) -> None:

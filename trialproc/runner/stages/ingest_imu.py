@@ -25,7 +25,7 @@ def ingest_imu(ctx: StageContext) -> StageOutput:
     logs: dict[str, Any] = {}
     streams = ctx.out_dir / "streams"
     for k, imu in enumerate(ctx.manifest.imus):
-        rec = read_trial_imu(imu.file, imu_id=imu.id, device=imu.device)
+        rec = read_trial_imu(imu.file, imu_id=imu.id, device=imu.device, rate_hz=imu.rate_hz)
         out.files[f"imu_{imu.id}"] = write_stream(rec.stream, streams / f"imu_{imu.id}.parquet")
         for dev, other in rec.others.items():
             name = f"imu_{imu.id}__{dev}"
