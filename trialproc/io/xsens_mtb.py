@@ -111,6 +111,52 @@ def _unwrap(counter: NDArray[np.float64], bits: int) -> NDArray[np.float64]:
     return np.concatenate([[c[0]], c[0] + np.cumsum(d)]).astype(np.float64)
 
 
+#: a step back of the device clock longer than this starts a new recording within the file (s)
+RESTART_S = 1.0
+#: a later recording is placed on the device clock this long after the end of the one before it (s)
+SEGMENT_GAP_S = 1.0
+
+
+def _split_segments(
+    t: NDArray[np.float64], offsets: NDArray[np.int64]
+) -> tuple[NDArray[np.float64], list[dict[str, Any]]]:
+    """Find the recordings of one device's time line and place each after the one before.
+
+    A device clock that steps back by more than :data:`RESTART_S` (a counter
+    or SampleTimeFine that restarts: the recorder was stopped and started
+    again into the same file) starts a new segment. Segment ``k`` keeps its
+    own sample spacing and is shifted by ``offset_s`` so that it starts
+    :data:`SEGMENT_GAP_S` after the end of segment ``k - 1``: the device time
+    stays increasing and the boundary a gap no filter bridges. The true
+    interval between the recordings is unknown to the log; each segment's
+    offset is recorded so that the clock synchronisation can fit its own.
+
+    Returns the shifted times and, when there is more than one segment, one
+    record per segment (empty list otherwise).
+    """
+    rows = np.flatnonzero(np.isfinite(t))
+    if rows.size < 2:
+        return t, []
+    tt = t[rows]
+    starts = np.flatnonzero(np.diff(tt) < -RESTART_S) + 1
+    if starts.size == 0:
+        return t, []
+    out = t.copy()
+    bounds = [0, *starts.tolist(), rows.size]
+    segments: list[dict[str, Any]] = []
+    end = -np.inf
+    for k in range(len(bounds) - 1):
+        a, b = bounds[k], bounds[k + 1]
+        offset = 0.0 if k == 0 else float(end + SEGMENT_GAP_S - tt[a])
+        # messages without a time of their own (NaN) stay NaN; shift every timed message of the segment
+        out[rows[a:b]] = tt[a:b] + offset
+        end = float(np.nanmax(out[rows[a:b]]))
+        segments.append({"segment": k, "first_byte": int(offsets[rows[a]]), "messages": int(b - a),
+                         "device_t_start_s": float(tt[a]), "offset_s": offset,
+                         "t_start_s": float(out[rows[a]]), "t_end_s": end})
+    return out, segments
+
+
 def _pvt_columns(v: NDArray[Any]) -> dict[str, NDArray[np.float64]]:
     """GNSS PVT record -> SI columns (velocities converted from NED to ENU)."""
     f = {k: v[k].astype(np.float64) for k in v.dtype.names or ()}
@@ -177,13 +223,16 @@ def _device_time(dd: _DeviceData, rate_hz: float | None, header: dict[str, Any])
     return t
 
 
-def _count_counter_gaps(dd: _DeviceData, damage: DamageCounter, path: Path, strict: bool) -> None:
+def _count_counter_gaps(
+    dd: _DeviceData, damage: DamageCounter, path: Path, strict: bool, restart_bytes: set[int] | None = None
+) -> None:
     pc = dd.cols.get("time", {}).get("packet_counter")
     if pc is None or pc[0].size < 2:
         return
     rows, c = pc
     d = np.mod(np.diff(c.astype(np.int64)), 65536)
-    gap = np.flatnonzero(d != 1)
+    new_recording = np.isin(dd.offsets[rows[1:]], np.fromiter(restart_bytes or (), dtype=np.int64))
+    gap = np.flatnonzero((d != 1) & ~new_recording)
     if gap.size == 0:
         return
     missing = np.where((d[gap] > 1) & (d[gap] < 32768), d[gap] - 1, 1)
@@ -233,9 +282,20 @@ def _build_streams(
     dd: _DeviceData, dev: str, rate_hz: float | None, damage: DamageCounter, path: Path, strict: bool,
     header: dict[str, Any],
 ) -> dict[str, Stream]:
-    """Turn one device's columns into its main and GNSS streams."""
-    _count_counter_gaps(dd, damage, path, strict)
-    t_msg = _device_time(dd, rate_hz, header)
+    """Turn one device's columns into its main and GNSS streams (a restarted recording: segments)."""
+    t_msg, segments = _split_segments(_device_time(dd, rate_hz, header), dd.offsets)
+    restarts = {int(g["first_byte"]) for g in segments[1:]}
+    _count_counter_gaps(dd, damage, path, strict, restarts)
+    if segments:
+        first = segments[1]["first_byte"]
+        if strict:
+            raise FormatError(path, first, f"the device clock of {dev} restarts: {len(segments)} recordings "
+                              "in one file", "read without strict=True to keep each as a segment")
+        damage.add("segment_boundary", first, unit="message", n=len(segments) - 1)
+        header.setdefault("segments", {})[dev] = segments
+        _log.warning("%s: device %s holds %d recordings (its clock restarts at byte %d); each is kept as a "
+                     "segment, %.1f s after the one before on the device clock", path, dev, len(segments),
+                     first, SEGMENT_GAP_S)
     time_cols = dd.cols.get("time", {})
     out: dict[str, Stream] = {}
     for group, key in (("main", dev), ("gnss", f"{dev}/gnss")):
@@ -257,8 +317,10 @@ def _build_streams(
             data[name] = full[rows]
         t, data = _merge_equal_times(t_msg[rows], data, dd.offsets[rows], damage, path, strict)
         frame = f"sensor:{dev}" if group == "main" else "xsens-global"
-        meta = {"device_id": dev, "global_frame": dd.frame, "group": group,
-                "rate_hz": rate_hz if group == "main" else header.get("gnss_rate_hz")}
+        meta: dict[str, Any] = {"device_id": dev, "global_frame": dd.frame, "group": group,
+                                "rate_hz": rate_hz if group == "main" else header.get("gnss_rate_hz")}
+        if segments:
+            meta["segments"] = segments
         out[key] = Stream.from_arrays(t, data,
                                       {k: _unit(k) for k in data}, frame=frame, source=f"{path.name}:{key}",
                                       meta=meta)
