@@ -45,6 +45,7 @@ def describe_log(log: Any, damage: Any) -> dict[str, Any]:
             "global_frame": s.meta.get("global_frame"),
             "columns": {c: s.units[c] for c in s.data.columns},
             "nan_counts": {c: int(v) for c, v in s.data.isna().sum().items() if v},
+            "not_measured": dict(s.meta.get("not_measured") or {}),
         }
     return {
         "file": str(log.path),
@@ -87,6 +88,11 @@ def _text(d: dict[str, Any]) -> str:
         lines.append("  columns: " + ", ".join(s["columns"]))
         if s["nan_counts"]:
             lines.append("  missing: " + ", ".join(f"{c} x{n}" for c, n in s["nan_counts"].items()))
+        reasons: dict[str, list[str]] = {}
+        for c, e in s["not_measured"].items():
+            reasons.setdefault(e["reason"], []).append(f"{c} x{e['count']}")
+        for reason, cols in reasons.items():
+            lines.append(f"  not measured: {', '.join(cols)}: {reason}")
     dm = d["damage"]
     lines.append(f"damage:  {dm['good']} good, {dm['damaged']} damaged")
     for kind, e in dm["kinds"].items():

@@ -16,6 +16,7 @@ like and what to do instead (the ``mne.io.read_raw`` pattern).
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,7 +24,7 @@ from typing import Any
 
 from ..errors import FormatError, MissingInputError
 from ..types import Damage, Stream
-from .xsens_log import UNKNOWN_DEVICE, XsensLog
+from .xsens_log import UNKNOWN_DEVICE, XsensLog, mask_not_measured
 from .xsens_mtb import LegacyMode
 
 __all__ = ["read_imu_log", "read_trial_imu", "TrialImu", "sniff_imu_log", "KINDS"]
@@ -131,6 +132,9 @@ def read_imu_log(
     Returns
     -------
     log : XsensLog
+        Values a device writes for "not measured" (no GNSS fix, no valid UTC,
+        all-zero placeholders) are NaN, with the reason in
+        ``meta["not_measured"]`` (:func:`~trialproc.io.xsens_log.mask_not_measured`).
     damage : Damage
 
     Raises
@@ -141,6 +145,14 @@ def read_imu_log(
         If the file is no Xsens log (with a hint naming what it looks like), or
         from the reader.
     """
+    log, damage = _read_any(path, strict=strict, device=device, output_mode=output_mode, rate_hz=rate_hz)
+    devices = {dev: mask_not_measured(s) for dev, s in log.devices.items()}
+    return dataclasses.replace(log, devices=devices), damage
+
+
+def _read_any(
+    path: str | Path, /, *, strict: bool, device: str | None, output_mode: LegacyMode | None, rate_hz: float | None
+) -> tuple[XsensLog, Damage]:
     p = Path(path)
     if not p.is_file():
         raise MissingInputError(p)
@@ -212,7 +224,7 @@ class TrialImu:
             "longest_step_s": longest,
             "columns": list(self.stream.data.columns),
             "damage": self.damage.to_dict(),
-        }
+        } | ({"not_measured": dict(self.stream.meta["not_measured"])} if self.stream.meta.get("not_measured") else {})
 
 
 def read_trial_imu(

@@ -53,7 +53,7 @@ from .xsens_ascii_columns import (
     utc_parts_from_seconds,
     utc_seconds_from_parts,
 )
-from .xsens_log import CANONICAL_UNITS, XsensLog
+from .xsens_log import CANONICAL_UNITS, XsensLog, mask_not_measured
 
 __all__ = ["read_xsens_ascii", "write_xsens_ascii", "FLAVOURS"]
 
@@ -400,7 +400,8 @@ def _build_stream(
     for i, v in enumerate(cols.values()):
         block[i] = v
     df = pd.DataFrame(block.T, index=pd.Index(t, name="t"), columns=list(cols), copy=False)
-    return Stream(df, units, f"sensor:{dev}", f"{path.name}:{dev}", meta)
+    # placeholders of "not measured" (no GNSS fix, no UTC, zeros) are missing, with the reason in meta
+    return mask_not_measured(Stream(df, units, f"sensor:{dev}", f"{path.name}:{dev}", meta))
 
 
 def _drop_rows_without_time(

@@ -26,7 +26,7 @@ from typing import Any
 
 from ..types import Stream
 
-__all__ = ["XsensLog", "CANONICAL_UNITS", "UNKNOWN_DEVICE"]
+__all__ = ["XsensLog", "CANONICAL_UNITS", "UNKNOWN_DEVICE", "NOT_MEASURED", "mask_not_measured"]
 
 #: the device key of a log that does not name its device (no id in its stream, header or file name)
 UNKNOWN_DEVICE = "unknown"
@@ -93,3 +93,65 @@ class XsensLog:
         if key not in self.devices:
             raise InputError(f"{self.path}: no device {device_id!r} (holds {sorted(self.devices)})")
         return self.devices[key]
+
+
+#: (columns, rows where they are "not measured", columns made missing there, reason): a value no sensor can
+#: measure that devices and exports write in place of a missing one
+NOT_MEASURED: tuple[tuple[tuple[str, ...], str, tuple[str, ...], str], ...] = (
+    (("lat", "lon"), "all_zero", ("lat", "lon", "alt"), "no GNSS fix (latitude and longitude 0)"),
+    (("utc_time",), "before_1981", ("utc_time",),
+     "no valid UTC (a date before 1981: the GPS epoch 1980-01-06 or zero a receiver reports before it has the time)"),
+    (("pressure",), "all_zero", ("pressure",), "pressure 0 Pa (not measured in that sample)"),
+    (("mag_x", "mag_y", "mag_z"), "all_zero", ("mag_x", "mag_y", "mag_z"),
+     "magnetic field 0 0 0 (not measured in that sample)"),
+    (("q_w", "q_x", "q_y", "q_z"), "all_zero", ("q_w", "q_x", "q_y", "q_z"),
+     "quaternion 0 0 0 0 (no orientation in that sample)"),
+    (tuple(f"rm_{i}{j}" for i in "123" for j in "123"), "all_zero",
+     tuple(f"rm_{i}{j}" for i in "123" for j in "123"), "rotation matrix of zeros (no orientation in that sample)"),
+)
+#: 1981-01-01T00:00:00Z in s since the Unix epoch
+_UTC_FIRST_VALID = 347155200.0
+
+
+def mask_not_measured(stream: Stream) -> Stream:
+    """Make the "not measured" placeholders of a device stream missing, and say why.
+
+    GNSS without a fix (latitude = longitude = 0, its altitude with it), UTC
+    before 1981 (the GPS epoch 1980-01-06 or 0 a receiver reports without
+    the time) and all-zero pressure, magnetic field, quaternion or rotation
+    matrix, as the rules in :data:`NOT_MEASURED` list, become NaN.
+
+    Parameters
+    ----------
+    stream : Stream
+        One device of an :class:`XsensLog`.
+
+    Returns
+    -------
+    Stream
+        The same stream when nothing matched; else a copy with the values NaN
+        and ``meta["not_measured"]``: column -> ``{"count", "first_sample",
+        "reason"}`` (first sample: 0-based index).
+    """
+    import numpy as np
+
+    df = stream.data
+    found: dict[str, dict[str, Any]] = {}
+    masked = None
+    for cols, rule, targets, reason in NOT_MEASURED:
+        if not all(c in df.columns for c in cols):
+            continue
+        vals = df[list(cols)].to_numpy(dtype=np.float64)
+        rows = np.all(vals == 0.0, axis=1) if rule == "all_zero" else vals[:, 0] < _UTC_FIRST_VALID
+        if not rows.any():
+            continue
+        if masked is None:
+            masked = df.copy()
+        idx = np.flatnonzero(rows)
+        for c in targets:
+            if c in masked.columns:
+                masked.loc[masked.index[idx], c] = np.nan
+                found[c] = {"count": int(len(idx)), "first_sample": int(idx[0]), "reason": reason}
+    if masked is None:
+        return stream
+    return stream.replace(data=masked, meta={**stream.meta, "not_measured": found})

@@ -49,7 +49,10 @@ def test_mt_software_2009_mtig_120hz_position_in_radians(real: dict[str, Path]) 
     assert s.data["packet_counter"].iloc[0] == 37328 and s.data["packet_counter"].iloc[-1] == 40322
     assert s.t[0] == 37328 / 120.0
     np.testing.assert_allclose(np.diff(s.t), 1 / 120.0, rtol=1e-9)
-    assert (s.data[["lat", "lon", "alt"]] == 0.0).all().all()  # no GPS fix in that recording
+    # no GPS fix in that recording: the export's 0, 0, 0 is missing, with the reason
+    assert s.data[["lat", "lon", "alt"]].isna().all().all()
+    assert s.meta["not_measured"]["lat"] == {"count": 2995, "first_sample": 0,
+                                             "reason": "no GNSS fix (latitude and longitude 0)"}
     assert s.data["acc_x"].iloc[0] == -9.404340 and s.data["mag_z"].iloc[-1] == -0.363840
     assert s.units["lat"] == "rad" and s.units["gyr_x"] == "rad/s"
 

@@ -122,7 +122,9 @@ def test_any_float_survives_the_round_trip(values: list[float]) -> None:
     from trialproc.types import Stream
 
     n = len(values)
-    cols = {"packet_counter": np.arange(n, dtype=float), "acc_x": np.array(values), "pressure": np.array(values[::-1])}
+    # a pressure of exactly 0 Pa is the exports' "not measured" (read as missing, tests/io/test_not_measured.py)
+    pressure = np.array([v if v != 0.0 else 101325.0 for v in values[::-1]])
+    cols = {"packet_counter": np.arange(n, dtype=float), "acc_x": np.array(values), "pressure": pressure}
     s = Stream.from_arrays(np.arange(n) / 100.0, cols, {k: CANONICAL_UNITS[k] for k in cols}, frame="sensor:x",
                            source="h", meta={"device_id": "00000001", "rate_hz": 100.0})
     with tempfile.TemporaryDirectory() as tmp:
