@@ -77,14 +77,16 @@ def test_mjpeg_resumes_after_three_corrupt_stretches(tmp_path: Path) -> None:
 
 
 def test_h264_resumes_after_three_corrupt_stretches(make_clip, tmp_path: Path) -> None:
-    src, _ = make_clip("resume", "tff", ".mp4", n_fields=300)
-    bad = tmp_path / "resume.mp4"
+    # MPEG-TS as the camcorders write it (AVCHD .MTS); the decoder conceals damaged H.264 frames, the
+    # demuxer loses the packet whose TS headers were overwritten
+    src, _ = make_clip("resume", "tff", ".mts", n_fields=300)
+    bad = tmp_path / "resume.mts"
     _damage_copy(src, bad)
     dmg = DamageCounter(str(bad))
     got = _frames(bad, dmg)
     ref = _frames(src)
     n_ffmpeg = _ffmpeg_frames(bad)
-    assert n_ffmpeg >= 0.9 * len(ref)
+    assert 0.9 * len(ref) <= n_ffmpeg < len(ref)  # the damage costs ffmpeg itself a frame
     assert len(got) >= 0.95 * n_ffmpeg
     assert set(got) <= set(ref)  # survivors keep their own instants
     d = dmg.freeze()
