@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from trialproc.cli import main
-from trialproc.errors import FormatError
+from trialproc.errors import FormatError, ParameterError
 from trialproc.io.imu_log import read_trial_imu
 from trialproc.io.xsens_ascii import read_xsens_ascii
 
@@ -114,7 +114,7 @@ def test_export_without_a_time_base_takes_rate_hz(real: dict[str, Path], tmp_pat
     given = read_xsens_ascii(p, rate_hz=120.0)[0].device()
     assert given.meta["time_unit"] == "s"
     np.testing.assert_allclose(given.t, s.t / 120.0)
-    with pytest.raises(Exception, match=r"rate_hz: must be finite and > 0, got 0"):
+    with pytest.raises(ParameterError, match=r"rate_hz: must be finite and > 0, got 0"):
         read_xsens_ascii(p, rate_hz=0)
 
 
