@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -145,12 +146,15 @@ def test_a_camera_file_that_is_a_folder_is_one_line(tmp_path: Path, capsys: pyte
 
 
 def test_inspect_into_a_closed_pipe_ends_quietly() -> None:
+    # the reader is gone before the first byte is written (what `| head -1` leaves once it has its line):
+    # every write fails, deterministically, whatever the pipe's buffer holds
     script = ("import sys\nfrom trialproc.cli import main\nsys.exit(main(['inspect', '--json', sys.argv[1]]))\n")
-    writer = subprocess.Popen([sys.executable, "-c", script, str(SHIP_LOG)], stdout=subprocess.PIPE,
-                              stderr=subprocess.PIPE)
-    assert writer.stdout is not None and writer.stderr is not None
-    first = writer.stdout.readline()
-    writer.stdout.close()  # what `| head -1` does after its line
-    err = writer.stderr.read().decode()
-    assert writer.wait(timeout=60) == 141
-    assert first.startswith(b"{") and err == ""
+    read_end, write_end = os.pipe()
+    os.close(read_end)
+    try:
+        writer = subprocess.run([sys.executable, "-c", script, str(SHIP_LOG)], stdout=write_end,
+                                stderr=subprocess.PIPE, timeout=120)
+    finally:
+        os.close(write_end)
+    assert writer.returncode == 141
+    assert writer.stderr.decode() == ""

@@ -78,7 +78,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     logging.basicConfig(level=getattr(logging, args.log_level), format="%(levelname)s %(name)s: %(message)s")
     try:
-        return int(args._run(args))
+        code = int(args._run(args))
+        sys.stdout.flush()  # a reader that left early shows up here, not while Python shuts down
+        return code
     except TrialprocError as err:
         if args.debug:
             raise
