@@ -15,7 +15,6 @@ has the same shape (without the clock refinement).
 
 from __future__ import annotations
 
-import json
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,11 +22,12 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import FormatError, MissingInputError, ParameterError
+from ..errors import FormatError, ParameterError
 from ..photogrammetry.bundle import BundleResult
 from ..photogrammetry.camera import INTRINSIC_NAMES, CameraModel, CameraPose, describe_model
 from ..photogrammetry.timing import ClockShift
 from .atomic import write_json_atomic
+from .json_file import read_json
 
 __all__ = ["Orientation", "orientation_from_bundle", "write_orientation", "read_orientation"]
 
@@ -180,12 +180,7 @@ def read_orientation(path: str | Path) -> Orientation:
     MissingInputError, FormatError
     """
     p = Path(path)
-    if not p.is_file():
-        raise MissingInputError(p)
-    try:
-        doc = json.loads(p.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as err:
-        raise FormatError(p, err.lineno, f"not valid JSON: {err.msg}", unit="line") from err
+    doc = read_json(p)
     if not isinstance(doc, dict) or not isinstance(doc.get("cameras"), dict):
         raise FormatError(p, None, "no 'cameras' object", "see DESIGN.md, out/orientation.json")
     poses, ps, rs, models = {}, {}, {}, {}

@@ -12,9 +12,9 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from ..errors import FormatError
 from ..manifest import Manifest
 from ..report._common import ReportInputs
+from .json_file import read_json
 from .streams import read_streams
 
 __all__ = ["read_report_inputs", "read_json_document"]
@@ -29,13 +29,7 @@ def read_json_document(path: str | Path) -> Any:
         Not valid JSON (the line is named).
     """
     p = Path(path)
-    if not p.is_file():
-        return None
-    try:
-        return json.loads(p.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as err:
-        raise FormatError(p, err.lineno, f"not valid JSON: {err.msg}", "rerun 'trialproc process'",
-                          unit="line") from err
+    return read_json(p, hint="rerun 'trialproc process'") if p.is_file() else None
 
 
 def read_report_inputs(manifest: Manifest, summary: Mapping[str, Any], *, version: str) -> ReportInputs:

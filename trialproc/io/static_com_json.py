@@ -8,15 +8,15 @@ Schema: ``{"com_height_m" (above the sole, or null), "com_height_above_ankles_m"
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ..errors import FormatError, MissingInputError
+from ..errors import FormatError
 from .atomic import write_json_atomic
+from .json_file import read_json
 
 __all__ = ["StaticCom", "write_static_com", "read_static_com"]
 
@@ -42,12 +42,7 @@ def write_static_com(path: str | Path, doc: Mapping[str, Any]) -> Path:
 def read_static_com(path: str | Path) -> StaticCom:
     """Read ``static_com.json`` back (only the fields later stages use are checked)."""
     p = Path(path)
-    if not p.is_file():
-        raise MissingInputError(p)
-    try:
-        doc = json.loads(p.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as err:
-        raise FormatError(p, err.lineno, f"not valid JSON: {err.msg}", unit="line") from err
+    doc = read_json(p)
     h = doc.get("com_height_m") if isinstance(doc, dict) else None
     if not isinstance(doc, dict) or not (h is None or (isinstance(h, int | float) and math.isfinite(h))):
         raise FormatError(p, None, f"com_height_m: expected a number or null, got {h!r}")

@@ -8,16 +8,16 @@ Schema (DESIGN.md): ``{"reference": "ship", "clocks": {"<device id>":
 
 from __future__ import annotations
 
-import json
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..errors import FormatError, MissingInputError
+from ..errors import FormatError
 from ..types import ClockMap, SyncEvent
 from .atomic import write_json_atomic
+from .json_file import read_json
 
 __all__ = ["write_sync_json", "read_sync_json", "read_sync_events"]
 
@@ -69,14 +69,7 @@ def read_sync_json(path: str | Path) -> tuple[str, dict[str, ClockMap]]:
         Not JSON, or a required key is missing or not a number (the message names it).
     """
     p = Path(path)
-    if not p.exists():
-        raise MissingInputError(p)
-    try:
-        obj = json.loads(p.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as err:
-        raise FormatError(
-            p, err.lineno, f"not valid JSON: {err.msg}", "rewrite it with trialproc", unit="line"
-        ) from err
+    obj = read_json(p, hint="rewrite it with trialproc")
     if (
         not isinstance(obj, dict)
         or not isinstance(obj.get("clocks"), dict)
@@ -99,7 +92,7 @@ def read_sync_json(path: str | Path) -> tuple[str, dict[str, ClockMap]]:
 def read_sync_events(path: str | Path) -> tuple[SyncEvent, ...]:
     """The top-level ``events`` of a ``sync.json`` (empty when it has none)."""
     read_sync_json(path)  # validates the file
-    obj = json.loads(Path(path).read_text(encoding="utf-8"))
+    obj = read_json(path)
     try:
         return tuple(SyncEvent.from_dict(e) for e in obj.get("events", ()))
     except (KeyError, TypeError, ValueError) as err:
