@@ -1,7 +1,9 @@
-"""Shared fixtures: a seeded rng and where the real test files are."""
+"""Shared fixtures: a seeded rng, where the real test files are, small trials made from the sample trial."""
 
 from __future__ import annotations
 
+import shutil
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -12,6 +14,54 @@ ROOT = Path(__file__).resolve().parents[1]
 SHARED_DATA = ROOT.parent / "shared" / "data"
 #: small real files copied into the repository, with their licence notes
 TEST_DATA = Path(__file__).resolve().parent / "data"
+#: the committed sample trial and its ship IMU log
+SAMPLE_TRIAL = ROOT / "sample_data" / "tiny-trial"
+SAMPLE_SHIP_LOG = SAMPLE_TRIAL / "imu" / "ship_mtig_00500A1B.txt"
+#: the sample ship IMU's mounting (sensor x to port, y aft)
+R_SHIP_FROM_SAMPLE_IMU = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]
+
+_IMU_ONLY_MANIFEST = """
+[trial]
+id = "imu-only"
+date = 2010-06-12
+
+[subject]
+mass_kg = 77.3
+height_m = 1.754
+facing = "port"
+ankle_position_m = [2.0, -0.1, 0.9]
+
+[ship]
+name = "San Gaetano"
+length_m = 16.3
+
+[[imu]]
+id = "ship"
+file = "{file}"
+position_m = [1.1, 0.35, 0.9]
+R_ship_from_sensor = {rotation}
+"""
+
+
+def write_imu_only_trial(trial: Path, *, stages: Sequence[str] = ("ingest_imu", "deck_motion"),
+                         file: str = "imu/ship_mtig_00500A1B.txt", extra: str = "") -> Path:
+    """A trial folder holding the sample trial's ship IMU alone (as ``file``), and a pipeline of ``stages``.
+
+    ``extra`` is appended to trial.toml. Returns the pipeline file (``<trial>.pipeline.toml`` beside the folder).
+    """
+    log = (trial / file).resolve()
+    log.parent.mkdir(parents=True, exist_ok=True)
+    shutil.copy(SAMPLE_SHIP_LOG, log)
+    (trial / "trial.toml").write_text(_IMU_ONLY_MANIFEST.format(file=file, rotation=R_SHIP_FROM_SAMPLE_IMU) + extra)
+    pipeline = trial.parent / f"{trial.name}.pipeline.toml"
+    pipeline.write_text(f'[pipeline]\nname = "imu_only"\nstages = {list(stages)!r}\n'.replace("'", '"'))
+    return pipeline
+
+
+@pytest.fixture
+def imu_only_trial_writer() -> Callable[..., Path]:
+    """:func:`write_imu_only_trial`, for the test modules (conftest is not importable under importlib mode)."""
+    return write_imu_only_trial
 
 
 @pytest.fixture

@@ -4,52 +4,33 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
+from typing import Any
 
 import pytest
 
 from trialproc.cli import main
 
-TRIAL = Path(__file__).resolve().parent.parent / "sample_data" / "tiny-trial"
-SHIP_LOG = TRIAL / "imu" / "ship_mtig_00500A1B.txt"
-MANIFEST = """
-[trial]
-id = "errors"
-date = 2010-06-12
-
-[subject]
-mass_kg = 77.3
-height_m = 1.754
-facing = "port"
-ankle_position_m = [2.0, -0.1, 0.9]
-
-[[imu]]
-id = "ship"
-file = "{file}"
-position_m = [1.1, 0.35, 0.9]
-R_ship_from_sensor = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]
-"""
-PIPELINE = '[pipeline]\nname = "imu_only"\nstages = ["ingest_imu", "deck_motion"]\n'
+SHIP_LOG = Path(__file__).resolve().parent.parent / "sample_data" / "tiny-trial" / "imu" / "ship_mtig_00500A1B.txt"
 
 
-def _trial(root: Path, file: str = "imu/ship.txt") -> Path:
-    """An IMU-only trial under ``root`` whose ship log is ``file`` (the sample log is put there)."""
-    trial = root / "trial"
-    trial.mkdir()
-    log = (trial / file).resolve()
-    log.parent.mkdir(parents=True, exist_ok=True)
-    shutil.copy(SHIP_LOG, log)
-    (trial / "trial.toml").write_text(MANIFEST.format(file=file))
-    (root / "p.toml").write_text(PIPELINE)
-    return trial
+@pytest.fixture
+def make_trial(tmp_path: Path, imu_only_trial_writer: Any) -> Any:
+    """``make_trial(file="imu/ship.txt")``: an IMU-only trial whose ship log is ``file`` (the sample log put there)."""
+    def make(file: str = "imu/ship.txt") -> Path:
+        trial = tmp_path / "trial"
+        trial.mkdir()
+        imu_only_trial_writer(trial, file=file)
+        return trial
+
+    return make
 
 
 def _process(trial: Path) -> int:
-    return main(["process", str(trial), "--pipeline", str(trial.parent / "p.toml"), "--quiet"])
+    return main(["process", str(trial), "--pipeline", str(trial.parent / f"{trial.name}.pipeline.toml"), "--quiet"])
 
 
 def _one_line(capsys: pytest.CaptureFixture[str]) -> str:
@@ -59,10 +40,10 @@ def _one_line(capsys: pytest.CaptureFixture[str]) -> str:
 
 
 @pytest.mark.parametrize("where", ["../elsewhere/ship.txt", "absolute"])
-def test_an_input_outside_the_trial_folder_simply_works(tmp_path: Path, where: str) -> None:
+def test_an_input_outside_the_trial_folder_simply_works(tmp_path: Path, make_trial: Any, where: str) -> None:
     outside = tmp_path / "elsewhere" / "ship.txt"
     file = str(outside) if where == "absolute" else where
-    trial = _trial(tmp_path, file)
+    trial = make_trial(file)
     assert _process(trial) == 0
     prov = json.loads((trial / "out" / "provenance.json").read_text())
     assert str(outside) in prov["inputs"] and "trial.toml" in prov["inputs"]  # given outside, named absolute
@@ -72,8 +53,9 @@ def test_an_input_outside_the_trial_folder_simply_works(tmp_path: Path, where: s
     assert json.loads((trial / "out" / "provenance.json").read_text()) == prov
 
 
-def test_out_a_regular_file_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    trial = _trial(tmp_path)
+def test_out_a_regular_file_is_one_line(tmp_path: Path, make_trial: Any,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    trial = make_trial()
     (trial / "out").write_text("not a folder")
     assert _process(trial) == 2
     line = _one_line(capsys)
@@ -82,9 +64,9 @@ def test_out_a_regular_file_is_one_line(tmp_path: Path, capsys: pytest.CaptureFi
     assert (trial / "out").read_text() == "not a folder"
 
 
-def test_out_not_writable_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+def test_out_not_writable_is_one_line(tmp_path: Path, make_trial: Any, capsys: pytest.CaptureFixture[str],
                                       monkeypatch: pytest.MonkeyPatch) -> None:
-    trial = _trial(tmp_path)
+    trial = make_trial()
     (trial / "out").mkdir()
     real = tempfile.mkstemp
 
@@ -101,8 +83,9 @@ def test_out_not_writable_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixt
     assert list((trial / "out").iterdir()) == []  # no stage ran
 
 
-def test_trial_toml_in_utf16_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    trial = _trial(tmp_path)
+def test_trial_toml_in_utf16_is_one_line(tmp_path: Path, make_trial: Any,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    trial = make_trial()
     text = (trial / "trial.toml").read_text()
     (trial / "trial.toml").write_bytes(text.encode("utf-16"))
     assert _process(trial) == 2
@@ -115,9 +98,10 @@ def test_trial_toml_in_utf16_is_one_line(tmp_path: Path, capsys: pytest.CaptureF
                                  "(save it as UTF-8, as TOML requires)")
 
 
-def test_a_latin1_byte_in_trial_toml_names_its_offset(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    trial = _trial(tmp_path)
-    text = (trial / "trial.toml").read_text().replace('id = "errors"', 'id = "errors"\nnotes = "Sørvær"')
+def test_a_latin1_byte_in_trial_toml_names_its_offset(tmp_path: Path, make_trial: Any,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    trial = make_trial()
+    text = (trial / "trial.toml").read_text().replace('id = "imu-only"', 'id = "imu-only"\nnotes = "Sørvær"')
     data = text.encode("latin-1")
     offset = data.index(b"\xf8")
     (trial / "trial.toml").write_bytes(data)
@@ -126,8 +110,9 @@ def test_a_latin1_byte_in_trial_toml_names_its_offset(tmp_path: Path, capsys: py
                                  "in Latin-1 it would be 'ø' (save the file as UTF-8, as TOML requires)")
 
 
-def test_trial_toml_a_folder_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    trial = _trial(tmp_path)
+def test_trial_toml_a_folder_is_one_line(tmp_path: Path, make_trial: Any,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    trial = make_trial()
     (trial / "trial.toml").unlink()
     (trial / "trial.toml").mkdir()
     assert _process(trial) == 2
@@ -135,8 +120,9 @@ def test_trial_toml_a_folder_is_one_line(tmp_path: Path, capsys: pytest.CaptureF
                                  "must be a TOML file)")
 
 
-def test_a_camera_file_that_is_a_folder_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    trial = _trial(tmp_path)
+def test_a_camera_file_that_is_a_folder_is_one_line(tmp_path: Path, make_trial: Any,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    trial = make_trial()
     (trial / "video" / "cam1.avi").mkdir(parents=True)
     with (trial / "trial.toml").open("a") as fh:
         fh.write('\n[[camera]]\nid = "cam1"\nfile = "video/cam1.avi"\n')

@@ -7,7 +7,6 @@ stages; each setting is checked against the library function the stage runs.
 from __future__ import annotations
 
 import json
-import shutil
 from pathlib import Path
 
 import numpy as np
@@ -17,40 +16,18 @@ from trialproc.cli import main
 from trialproc.imu.deck import deck_motion_record
 from trialproc.io.streams import read_stream
 
-SAMPLE_IMU = Path(__file__).resolve().parents[2] / "sample_data" / "tiny-trial" / "imu" / "ship_mtig_00500A1B.txt"
-R_SHIP_FROM_SENSOR = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]
-MANIFEST = f"""
-[trial]
-id = "settings"
-date = 2010-06-12
-
-[subject]
-mass_kg = 77.3
-height_m = 1.754
-facing = "port"
-ankle_position_m = [2.0, -0.1, 0.9]
-
-[[imu]]
-id = "ship"
-file = "imu/ship_mtig_00500A1B.txt"
-position_m = [1.1, 0.35, 0.9]
-R_ship_from_sensor = {R_SHIP_FROM_SENSOR}
-"""
-PIPELINE = '[pipeline]\nname = "imu_model"\nstages = ["ingest_imu", "deck_motion", "posture", "mii"]\n'
+R_SHIP_FROM_SENSOR = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]  # the sample ship IMU's (conftest)
 
 
 @pytest.fixture
-def process(tmp_path):
+def process(tmp_path, imu_only_trial_writer):
     """``process(extra_toml)``: a fresh IMU-only trial with ``extra_toml`` added to trial.toml, processed."""
     count = iter(range(100))
 
     def run(extra: str = "") -> Path:
         trial = tmp_path / f"trial{next(count)}"
-        (trial / "imu").mkdir(parents=True)
-        shutil.copy(SAMPLE_IMU, trial / "imu")
-        (trial / "trial.toml").write_text(MANIFEST + extra)
-        (tmp_path / "p.toml").write_text(PIPELINE)
-        assert main(["process", str(trial), "--pipeline", str(tmp_path / "p.toml"), "--quiet"]) == 0
+        pipe = imu_only_trial_writer(trial, stages=("ingest_imu", "deck_motion", "posture", "mii"), extra=extra)
+        assert main(["process", str(trial), "--pipeline", str(pipe), "--quiet"]) == 0
         return trial / "out"
 
     return run

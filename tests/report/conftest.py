@@ -388,44 +388,15 @@ def make_inputs(rng: np.random.Generator) -> Any:
 
 # ---------------------------------------------------------------- a trial processed by the real pipeline
 
-SAMPLE = Path(__file__).resolve().parents[2] / "sample_data" / "tiny-trial"
 
-IMU_ONLY_MANIFEST = """
-[trial]
-id = "imu-only"
-date = 2010-06-12
-
-[subject]
-mass_kg = 77.3
-height_m = 1.754
-facing = "port"
-ankle_position_m = [2.0, -0.1, 0.9]
-
-[ship]
-name = "San Gaetano"
-length_m = 16.3
-
-[[imu]]
-id = "ship"
-file = "imu/ship_mtig_00500A1B.txt"
-position_m = [1.1, 0.35, 0.9]
-R_ship_from_sensor = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]
-"""
-
-IMU_ONLY_PIPELINE = """
-[pipeline]
-name = "imu_only"
-stages = ["ingest_imu", "deck_motion", "posture", "mii", "export_mcap", "report"]
-"""
+IMU_ONLY_STAGES = ("ingest_imu", "deck_motion", "posture", "mii", "export_mcap", "report")
 
 
 @pytest.fixture
-def imu_only_trial(tmp_path: Path) -> Path:
+def imu_only_trial(tmp_path: Path, imu_only_trial_writer: Any) -> Path:
     """A trial folder with the sample trial's ship IMU alone (not processed)."""
     trial = tmp_path / "trial"
-    (trial / "imu").mkdir(parents=True)
-    shutil.copy(SAMPLE / "imu" / "ship_mtig_00500A1B.txt", trial / "imu")
-    (trial / "trial.toml").write_text(IMU_ONLY_MANIFEST)
+    imu_only_trial_writer(trial, stages=IMU_ONLY_STAGES)
     return trial
 
 
@@ -434,7 +405,6 @@ def processed_imu_trial(imu_only_trial: Path) -> Path:
     """:func:`imu_only_trial` processed by ``trialproc process`` (IMU stages, model, MII, MCAP, report)."""
     from trialproc.cli import main
 
-    pipe = imu_only_trial.parent / "imu_only.toml"
-    pipe.write_text(IMU_ONLY_PIPELINE)
+    pipe = imu_only_trial.parent / f"{imu_only_trial.name}.pipeline.toml"
     assert main(["process", str(imu_only_trial), "--pipeline", str(pipe), "--quiet"]) == 0
     return imu_only_trial
