@@ -13,7 +13,7 @@ of ``report.html`` (title, section titles with their badges, figure and table
 counts).
 
 Every value is compared exactly unless ``TOLERANCES`` names it; a difference
-that is a deliberate, reviewed change goes into ``ACCEPTED`` with its reason.
+that is a deliberate, reviewed change goes into ``ACCEPTED`` (or a topic file in ``data/sample_outputs/accepted/``) with its reason.
 How the tolerances were measured: the reference code processed the sample
 trial six more times on a 2-core machine: twice serially, once with
 ``--jobs 2``, once with ``OPENBLAS_NUM_THREADS=4``, and twice with one
@@ -131,6 +131,12 @@ ACCEPTED: dict[str, str] = {
     "summary.json:deck_motion.bridged_share": "issue 17: the share of deck samples resting on short gaps bridged "
                                              "by interpolation (0 for the gap-free sample trial)",
 }
+
+#: more accepted changes, one JSON file per topic (``{"<output>:<key pattern>": "reason"}``), so that work on
+#: separate topics never edits the same lines
+ACCEPTED_DIR = REFERENCE.parent / "accepted"
+for _path in sorted(ACCEPTED_DIR.glob("*.json")):
+    ACCEPTED.update(json.loads(_path.read_text(encoding="utf-8")))
 
 #: JSON outputs compared in full, except the dotted paths in ``_JSON_DROP``
 _JSON_FILES = ("sync.json", "sync_initial.json", "orientation.json", "static_com.json", "summary.json")
