@@ -41,6 +41,7 @@ __all__ = [
     "detect_target",
     "select_views",
     "calibrate_camera",
+    "is_planar",
     "coverage_map",
     "render_coverage_map",
     "PATTERNS",
@@ -62,7 +63,7 @@ class TargetView:
     image_points : ndarray, shape (n, 2)
         Sub-pixel corner/centre positions, px.
     object_points : ndarray, shape (n, 3)
-        Their target coordinates (z = 0), m.
+        Their target coordinates, m (z = 0 for a planar board; any for a 3-D target field).
     sharpness : float
         Variance of the Laplacian inside the target's bounding box.
     image_size : tuple of int
@@ -251,7 +252,10 @@ def _board_normal(view: TargetView) -> Array:
     w, h = view.image_size
     f = float(max(w, h))
     K = np.array([[f, 0, w / 2], [0, f, h / 2], [0, 0, 1.0]])
-    ok, rvec, _ = cv2.solvePnP(view.object_points, view.image_points, K, None, flags=cv2.SOLVEPNP_IPPE)
+    method = cv2.SOLVEPNP_IPPE if is_planar(view) else cv2.SOLVEPNP_ITERATIVE
+    if len(view.object_points) < (4 if method == cv2.SOLVEPNP_IPPE else 6):
+        return np.array([0.0, 0.0, 1.0])
+    ok, rvec, _ = cv2.solvePnP(view.object_points, view.image_points, K, None, flags=method)
     if not ok:
         return np.array([0.0, 0.0, 1.0])
     R, _ = cv2.Rodrigues(rvec)
@@ -363,12 +367,39 @@ def _flag_views(per_view: Array, k_mad: float, ratio: float) -> tuple[NDArray[np
     return per_view > thr, thr
 
 
-def _run(views: Sequence[TargetView], size: tuple[int, int], flags: int) -> tuple[float, Any, Any, Array, Array]:
+def is_planar(view: TargetView) -> bool:
+    """True when the view's object points lie on the target plane z = 0 (what OpenCV can start from alone)."""
+    obj = view.object_points
+    extent = float(np.ptp(obj[:, :2], axis=0).max()) if len(obj) else 0.0
+    return bool(np.all(np.abs(obj[:, 2]) <= 1e-9 * max(extent, 1.0)))
+
+
+def _start(vs: Sequence[TargetView], size: tuple[int, int], flags: int,
+           initial: CameraModel | None) -> tuple[int, Any, Any]:
+    """Flags and starting K, dist: OpenCV's own start for boards, ``initial`` when given (needed off the plane)."""
+    import cv2
+
+    if initial is None:
+        if not all(is_planar(v) for v in vs):
+            raise CalibrationError(
+                "the target points are not all on the plane z = 0 (a 3-D target field); an initial camera is "
+                "needed (nominal focal length in px and the image centre) to start the adjustment from")
+        return flags, None, None
+    if initial.size != size:
+        raise CalibrationError(f"the initial camera is {initial.size[0]}x{initial.size[1]} px but the views are "
+                               f"{size[0]}x{size[1]} px")
+    return flags | cv2.CALIB_USE_INTRINSIC_GUESS, initial.K.copy(), initial.dist.copy()
+
+
+def _run(views: Sequence[TargetView], size: tuple[int, int], flags: int, K0: Any = None,
+         d0: Any = None) -> tuple[float, Any, Any, Array, Array]:
     import cv2
 
     obj = [v.object_points.astype(np.float32) for v in views]
     img = [v.image_points.astype(np.float32).reshape(-1, 1, 2) for v in views]
-    out = cv2.calibrateCameraExtended(obj, img, size, None, None, flags=flags)  # type: ignore[call-overload]
+    K0 = None if K0 is None else np.array(K0, dtype=np.float64)
+    d0 = None if d0 is None else np.array(d0, dtype=np.float64)
+    out = cv2.calibrateCameraExtended(obj, img, size, K0, d0, flags=flags)  # type: ignore[call-overload]
     rms, K, dist, _, _, std_int, _, per_view = out
     return float(rms), K, dist, np.asarray(std_int, dtype=np.float64).ravel(), np.asarray(per_view).ravel()
 
@@ -382,13 +413,15 @@ def calibrate_camera(
     ratio: float = 2.0,
     min_views: int = 3,
     grid: tuple[int, int] = (6, 8),
+    initial: CameraModel | None = None,
 ) -> CalibrationResult:
     """Calibrate one camera from target views (OpenCV ``calibrateCamera``).
 
     Parameters
     ----------
     views : iterable of TargetView
-        All from images of one size.
+        All from images of one size. Object points off the plane z = 0 (a
+        3-D target field) need ``initial``.
     flags : int
         OpenCV calibration flags (0: fx, fy, cx, cy, k1, k2, p1, p2, k3 free).
     reject : bool
@@ -399,6 +432,9 @@ def calibrate_camera(
     min_views : int
     grid : (rows, cols)
         Cells of the coverage map.
+    initial : CameraModel, optional
+        Starting intrinsics (OpenCV's ``CALIB_USE_INTRINSIC_GUESS``); required
+        when the object points are not planar, optional for boards.
 
     Returns
     -------
@@ -407,7 +443,8 @@ def calibrate_camera(
     Raises
     ------
     CalibrationError
-        Too few views, or views of different image sizes.
+        Too few views, views of different image sizes, a 3-D target without
+        ``initial``, or ``initial`` of another image size.
     """
     vs = list(views)
     if len(vs) < min_views:
@@ -419,7 +456,8 @@ def calibrate_camera(
     if len(sizes) > 1:
         raise CalibrationError(f"views come from images of different sizes {sorted(sizes)}; calibrate each size apart")
     size = vs[0].image_size
-    rms0, K, dist, std, per_view = _run(vs, size, flags)
+    flags, K0, d0 = _start(vs, size, flags, initial)
+    rms0, K, dist, std, per_view = _run(vs, size, flags, K0, d0)
     bad, thr = _flag_views(per_view, k_mad, ratio)
     per = {v.label: float(e) for v, e in zip(vs, per_view, strict=True)}
     rejected = [v.label for v, b in zip(vs, bad, strict=True) if b]
@@ -429,7 +467,7 @@ def calibrate_camera(
     rms = rms0
     if reject and rejected and len(vs) - len(rejected) >= min_views:
         used = [v for v, b in zip(vs, bad, strict=True) if not b]
-        rms, K, dist, std, _ = _run(used, size, flags)
+        rms, K, dist, std, _ = _run(used, size, flags, K0, d0)
     sig = {n: float(s) for n, s in zip(INTRINSIC_NAMES, std[: len(INTRINSIC_NAMES)], strict=False)}
     # OpenCV orders stdDeviationsIntrinsics fx, fy, cx, cy, k1, k2, p1, p2, k3 - the same as INTRINSIC_NAMES
     model = CameraModel.from_opencv(K, dist, size, sigmas={k: v for k, v in sig.items() if np.isfinite(v)})
@@ -442,6 +480,7 @@ def calibrate_from_frames(
     *,
     max_views: int = 25,
     reject: bool = True,
+    initial: CameraModel | None = None,
     what: str = "",
     hint: str = "check the pattern, its rows and columns (inner corners for a chessboard) and that the whole "
                 "target is in view",
@@ -457,6 +496,8 @@ def calibrate_from_frames(
         Views kept by :func:`select_views`.
     reject : bool
         Drop the views :func:`calibrate_camera` flags and adjust again.
+    initial : CameraModel, optional
+        Starting intrinsics (:func:`calibrate_camera`).
     what, hint : str
         Start and end of the message when no image shows the target (which camera, what to check).
 
@@ -481,5 +522,5 @@ def calibrate_from_frames(
             views.append(v)
     if not views:
         raise CalibrationError(f"{what}no {target.describe()} found in any of {n} image(s); {hint}")
-    res = calibrate_camera(select_views(views, max_views=max_views), reject=reject)
+    res = calibrate_camera(select_views(views, max_views=max_views), reject=reject, initial=initial)
     return dataclasses.replace(res, n_images=n)
