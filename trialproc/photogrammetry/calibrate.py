@@ -399,9 +399,10 @@ def _run(views: Sequence[TargetView], size: tuple[int, int], flags: int, K0: Any
     img = [v.image_points.astype(np.float32).reshape(-1, 1, 2) for v in views]
     K0 = None if K0 is None else np.array(K0, dtype=np.float64)
     d0 = None if d0 is None else np.array(d0, dtype=np.float64)
-    out = cv2.calibrateCameraExtended(obj, img, size, K0, d0, flags=flags)  # type: ignore[call-overload]
+    out: Any = cv2.calibrateCameraExtended(obj, img, size, K0, d0, flags=flags)
     rms, K, dist, _, _, std_int, _, per_view = out
-    return float(rms), K, dist, np.asarray(std_int, dtype=np.float64).ravel(), np.asarray(per_view).ravel()
+    return (float(rms), K, dist, np.asarray(std_int, dtype=np.float64).ravel(),
+            np.asarray(per_view, dtype=np.float64).ravel())
 
 
 def calibrate_camera(
