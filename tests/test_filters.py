@@ -38,12 +38,16 @@ def test_ideal_bandpass_periodic_sinusoids_exact():
         assert abs(np.abs(np.mean(y * np.exp(-2j * np.pi * f * t))) * 2 - a) < 1e-6
 
 
-def test_ideal_band_edges_are_inclusive():
+def test_ideal_band_keeps_low_below_f_up_to_and_including_high():
+    # MATLAB idealfilter 'pass': low < f <= high; both tones sit exactly on FFT bins of the 50 s record
     T = 50.0
     t = np.arange(0, T, 1 / FS)
-    x = np.sin(2 * np.pi * 0.1 * t) + np.sin(2 * np.pi * 1.0 * t)
-    y = ideal_filter(x, fs_hz=FS, low_hz=0.1, high_hz=1.0)
-    np.testing.assert_allclose(y, x, atol=1e-9)
+    on_low, on_high = np.sin(2 * np.pi * 0.1 * t), np.sin(2 * np.pi * 1.0 * t)
+    y = ideal_filter(on_low + on_high, fs_hz=FS, low_hz=0.1, high_hz=1.0)
+    np.testing.assert_allclose(y, on_high, atol=1e-9)
+    # the next bin above the low edge passes
+    above = np.sin(2 * np.pi * (0.1 + 1 / T) * t)
+    np.testing.assert_allclose(ideal_filter(above, fs_hz=FS, low_hz=0.1, high_hz=1.0), above, atol=1e-9)
 
 
 def test_ideal_non_periodic_record_stated_tolerance():
@@ -168,8 +172,9 @@ def test_ideal_filter_is_a_projection(rng):
     once = ideal_filter(x, **kw)
     np.testing.assert_allclose(ideal_filter(once, **kw), once, atol=1e-12)
     np.testing.assert_allclose(ideal_filter(2 * x + 3 * z, **kw), 2 * once + 3 * ideal_filter(z, **kw), atol=1e-12)
-    low = ideal_filter(x, fs_hz=FS, low_hz=0.0, high_hz=0.3 - 1 / 30)  # bins below the band (1/30 Hz apart)
-    high = ideal_filter(x, fs_hz=FS, low_hz=4.0 + 1 / 30, high_hz=FS / 2)
+    # half-open bands (low, high] tile the spectrum: [0, 0.3] (the mean too), (0.3, 4], (4, fs/2]
+    low = ideal_filter(x, fs_hz=FS, low_hz=0.0, high_hz=0.3)
+    high = ideal_filter(x, fs_hz=FS, low_hz=4.0, high_hz=FS / 2)
     np.testing.assert_allclose(low + once + high, x, atol=1e-12)
     assert abs(np.dot(once, x - once)) < 1e-9 * np.dot(x, x)
 

@@ -6,7 +6,8 @@ Two methods:
     A brick-wall filter in the frequency domain, what the thesis used
     (section 5.5.3, MATLAB ``timeseries/idealfilter`` with ``'pass'``). Per
     segment: remove the mean, take the FFT, zero every bin whose frequency
-    ``|f|`` lies outside ``[low_hz, high_hz]`` (edges included), inverse FFT.
+    ``|f|`` lies outside ``low_hz < |f| <= high_hz`` (as ``idealfilter``: a
+    bin on the low edge is dropped, one on the high edge kept), inverse FFT.
     It is non-causal and has zero phase. MATLAB documents that its input
     "must have zero mean" and its example adds the mean back by hand after
     filtering; here the mean is removed explicitly, so the output of a
@@ -298,7 +299,7 @@ def ideal_filter(
     fs_hz : float
         Sampling rate, Hz.
     low_hz, high_hz : float
-        Pass band ``[low_hz, high_hz]`` in Hz, edges included; ``low_hz = 0``
+        Pass band ``low_hz < f <= high_hz`` in Hz (MATLAB ``idealfilter``); ``low_hz = 0``
         makes a low-pass (the mean is then kept).
     edge : {"periodic", "reflect"}
         Filter the record as one period (MATLAB ``idealfilter``) or its
@@ -324,9 +325,9 @@ def ideal_filter(
     if edge == "reflect":
         y = np.concatenate([y, y[:, ::-1]], axis=1)
     f = np.fft.rfftfreq(y.shape[1], d=1.0 / fs_hz)
-    # a relative tolerance keeps a bin that sits on an edge inside the band
+    # a bin within the tolerance of an edge counts as on it: dropped at the low edge, kept at the high one
     tol = 1e-9 * fs_hz
-    keep = (f >= low_hz - tol) & (f <= high_hz + tol)
+    keep = (f > low_hz + tol) & (f <= high_hz + tol)
     Y = np.fft.rfft(y, axis=1)
     Y[:, ~keep] = 0.0
     out_t = np.fft.irfft(Y, n=y.shape[1], axis=1)[:, :n]
