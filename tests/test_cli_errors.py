@@ -127,8 +127,9 @@ def test_a_camera_file_that_is_a_folder_is_one_line(tmp_path: Path, make_trial: 
     with (trial / "trial.toml").open("a") as fh:
         fh.write('\n[[camera]]\nid = "cam1"\nfile = "video/cam1.avi"\n')
     assert _process(trial) == 2
-    assert _one_line(capsys) == (f"error: trial.toml: camera[0].file: expected a file; got 'video/cam1.avi (a folder: "
-                                 f"{trial / 'video' / 'cam1.avi'})'")
+    line = (trial / "trial.toml").read_text().splitlines().index('file = "video/cam1.avi"') + 1
+    assert _one_line(capsys) == (f"error: trial.toml:{line}: camera[0].file: expected a file; got 'video/cam1.avi "
+                                 f"(a folder: {trial / 'video' / 'cam1.avi'})'")
 
 
 def test_inspect_into_a_closed_pipe_ends_quietly() -> None:

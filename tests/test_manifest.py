@@ -1,4 +1,5 @@
 import datetime as dt
+import re
 import textwrap
 
 import pytest
@@ -79,7 +80,7 @@ def test_design_example_loads_with_every_value(tmp_path):
 @pytest.mark.parametrize(
     ("old", "new", "match"),
     [
-        ('facing = "port"', 'facing = "up"', r"trial.toml: subject.facing: expected one of port \| starboard"),
+        ('facing = "port"', 'facing = "up"', r"trial.toml:\d+: subject.facing: expected one of port \| starboard"),
         ("mass_kg = 77.3", "mass_kg = -77.3", r"subject.mass_kg: expected a number > 0; got -77.3"),
         ("height_m = 1.754", 'height_m = "tall"', r"subject.height_m: expected a finite number; got 'tall'"),
         ("com_height_m = 0.98", "com_height_m = 1.9", r"subject.com_height_m: expected a CoM height below"),
@@ -104,6 +105,35 @@ def test_bad_values_name_the_key(tmp_path, old, new, match):
     assert old in GOOD
     with pytest.raises(ManifestError, match=match):
         load_manifest(_trial(tmp_path, GOOD.replace(old, new, 1)))
+
+
+def _line_of(text: str, start: str) -> int:
+    return next(n for n, line in enumerate(text.splitlines(), start=1) if line.startswith(start))
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "key", "at"),
+    [
+        ('facing = "port"', 'facing = "up"', "subject.facing", 'facing = "up"'),
+        ('notes = "transfer', 'colour = "red"\nnotes = "transfer', "trial.colour", "colour"),
+        ("mass_kg = 77.3\n", "", "subject.mass_kg", "[subject]"),  # a missing key: its table's line
+        ('device = "00300A02"', 'device = "00300A02"\nposition_m = [1, 2]', "imu[1].position_m", "position_m = [1, 2]"),
+        ('id = "person"', 'id = "ship"', "imu[1].id", 'id = "ship"\nfile = "imu/person'),
+        ("[ship]", "[boat]\n[ship]", "boat", "[boat]"),
+        ("m = 0.500", "m = 0", r"orientation.known_distances[0].m", "known_distances"),
+        ('band_hz = [0.05, 2.0]', 'band_hz = [\n  0.05,\n  5e3,\n]\nfilter_order = 0', "processing.filter_order",
+         "filter_order"),  # after a multi-line array
+        ('notes = "transfer to the fishing area, cruising speed"', 'notes = """\nfacing = 3\n"""\nfacing = 3',
+         "trial.facing", "facing = 3\n\n["),  # a key = value inside a multi-line string is no key
+    ],
+)
+def test_manifest_errors_carry_the_line(tmp_path, old, new, key, at):
+    text = GOOD.replace(old, new, 1)
+    head, sep, _ = text.partition(at)
+    assert sep, at
+    line = head.count("\n") + 1
+    with pytest.raises(ManifestError, match=rf"^trial.toml:{line}: {re.escape(key)}: expected"):
+        load_manifest(_trial(tmp_path, text))
 
 
 def test_processing_settings_are_kept(tmp_path):
@@ -133,8 +163,9 @@ def test_missing_required_section_and_key(tmp_path):
 
 
 def test_invalid_toml_is_reported(tmp_path):
-    with pytest.raises(ManifestError, match=r"trial.toml: \(file\): expected valid TOML"):
-        load_manifest(_trial(tmp_path, GOOD + "\n[[[broken"))
+    text = GOOD + "\n[[[broken"
+    with pytest.raises(ManifestError, match=rf"trial.toml:{text.count(chr(10)) + 1}: \(file\): expected valid TOML"):
+        load_manifest(_trial(tmp_path, text))
 
 
 @pytest.mark.parametrize(

@@ -47,14 +47,20 @@ class ManifestError(InputError):
         What was found (``None`` when the key is missing).
     path : path-like, optional
         The manifest file.
+    line : int, optional
+        1-based line of the key (or of its table) in the file, shown as
+        ``trial.toml:12: subject.mass_kg: ...``.
     """
 
-    def __init__(self, key: str, expected: str, got: Any = None, path: str | Path | None = None) -> None:
+    def __init__(self, key: str, expected: str, got: Any = None, path: str | Path | None = None,
+                 line: int | None = None) -> None:
         self.key = key
         self.expected = expected
         self.got = got
         self.path = None if path is None else Path(path)
-        where = f"{self.path.name}: " if self.path is not None else "trial.toml: "
+        self.line = line
+        name = self.path.name if self.path is not None else "trial.toml"
+        where = f"{name}: " if line is None else f"{name}:{line}: "
         got_txt = "it is missing" if got is None else f"got {got!r}"
         super().__init__(f"{where}{key}: expected {expected}; {got_txt}")
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import datetime as _dt
 import logging
 import math
+import re
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -37,6 +38,7 @@ __all__ = [
     "ModelInfo",
     "MiiInfo",
     "load_manifest",
+    "key_line",
     "parse_manifest",
     "FACINGS",
 ]
@@ -224,11 +226,102 @@ def load_manifest(trial_dir: str | Path, *, check_files: bool = True) -> Manifes
         raise MissingInputError(path, "TRIAL_DIR (a trial folder holds trial.toml)")
     if path.is_dir():
         raise FormatError(path, None, "is a folder, not a file", "the manifest trial.toml must be a TOML file")
+    text = _manifest_text(path)
     try:
-        doc = tomllib.loads(_manifest_text(path))
+        doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
-        raise ManifestError("(file)", f"valid TOML ({err})", path.name, path) from err
-    return parse_manifest(doc, path, check_files=check_files)
+        at = re.search(r"\(at line (\d+)", str(err))
+        raise ManifestError("(file)", f"valid TOML ({err})", path.name, path,
+                            int(at.group(1)) if at else None) from err
+    try:
+        return parse_manifest(doc, path, check_files=check_files)
+    except ManifestError as err:
+        if err.line is not None:
+            raise
+        line = key_line(text, err.key)
+        raise ManifestError(err.key, err.expected, err.got, err.path, line) from err
+
+
+_HEADER = re.compile(r"^\s*(\[\[?)\s*([^\]]+?)\s*\]\]?")
+_KEY = re.compile(r"^\s*((?:[A-Za-z0-9_-]+|\"[^\"]*\"|'[^']*')(?:\s*\.\s*(?:[A-Za-z0-9_-]+|\"[^\"]*\"|'[^']*'))*)\s*=")
+
+
+def _bare(dotted: str) -> str:
+    return ".".join(part.strip().strip("\"'") for part in dotted.split("."))
+
+
+def _join(table: str, dotted: str) -> str:
+    return f"{table}.{_bare(dotted)}" if table else _bare(dotted)
+
+
+def _depth_change(line: str) -> int:
+    """Brackets opened minus closed on a line, outside strings and comments."""
+    depth, quote = 0, ""
+    for ch in line:
+        if quote:
+            quote = "" if ch == quote else quote
+        elif ch in "\"'":
+            quote = ch
+        elif ch == "#":
+            break
+        elif ch in "[{":
+            depth += 1
+        elif ch in "]}":
+            depth -= 1
+    return depth
+
+
+def _key_lines(text: str) -> dict[str, int]:
+    """Dotted key (``imu[1].file``, ``subject``) -> its 1-based line in a TOML text (first occurrence)."""
+    lines: dict[str, int] = {}
+    counts: dict[str, int] = {}
+    table, depth, in_string = "", 0, False
+    for n, line in enumerate(text.splitlines(), start=1):
+        opens = bool(line.count('"""') % 2 or line.count("'''") % 2)  # a multi-line string starts or ends
+        if in_string or opens:
+            if not in_string and depth == 0 and (k := _KEY.match(line)):
+                lines.setdefault(_join(table, k.group(1)), n)
+            in_string ^= opens
+            continue
+        if depth == 0 and (h := _HEADER.match(line)):
+            name = _bare(h.group(2))
+            if h.group(1) == "[[":
+                counts[name] = counts.get(name, -1) + 1
+                lines.setdefault(name, n)
+                name = f"{name}[{counts[name]}]"
+            table = name
+            lines.setdefault(table, n)
+            continue
+        if depth == 0 and (k := _KEY.match(line)):
+            lines.setdefault(_join(table, k.group(1)), n)
+        depth = max(0, depth + _depth_change(line))
+    return lines
+
+
+def key_line(text: str, key: str) -> int | None:
+    """The line of ``key`` (a :class:`ManifestError` key) in a TOML text: its own, else its nearest table's.
+
+    Parameters
+    ----------
+    text : str
+        The manifest's text.
+    key : str
+        Dotted key as :class:`~trialproc.errors.ManifestError` names it (``subject.mass_kg``,
+        ``imu[1].file``, ``orientation.known_distances[0].m``, ``[subject]``).
+
+    Returns
+    -------
+    int or None
+        1-based line number; None when neither the key nor a table holding it is in the text.
+    """
+    lines = _key_lines(text)
+    k = key.strip("[]")
+    while k:
+        if k in lines:
+            return lines[k]
+        cut = max(k.rfind("."), k.rfind("["))
+        k = k[:cut] if cut > 0 else ""
+    return None
 
 
 def _manifest_text(path: Path) -> str:
