@@ -1,0 +1,227 @@
+"""The one timing harness every benchmark in ``bench/`` uses.
+
+A benchmark names its cases (trialproc and its peers, doing the same work on
+the same inputs), and :func:`alternate` runs them in turn, A B A B ..., after a
+warm-up, so that a change of the machine's load touches every case alike. Each
+run records wall time, CPU time and peak resident memory:
+
+- an in-process case is a function (:func:`call`): CPU is the process time of
+  this process, peak RSS the process' high-water mark (which only grows, so it is
+  read as "at most");
+- a whole-process case is a command (:func:`command`): CPU is the child's user +
+  system time and peak RSS the child's own high-water mark, both from ``wait4``;
+  process start is inside the measurement, so compare a command with a command.
+
+:class:`Report` prints the table (min / median / max per case, ratios against a
+named reference, of minima and of medians) and writes the same numbers as JSON
+to ``bench/results/<name>.json`` together with the machine (cores, CPU model,
+memory), the load average before and after, and the rows the README's
+performance table is made from (``bench/readme_table.py``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import datetime as dt
+import json
+import os
+import platform
+import resource
+import statistics
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+__all__ = ["Run", "Case", "call", "command", "alternate", "Stats", "Report", "machine", "RESULTS"]
+
+RESULTS = Path(__file__).resolve().parent / "results"
+
+
+@dataclass(frozen=True)
+class Run:
+    """One timed run: seconds of wall and CPU time, peak resident memory in MB."""
+
+    wall_s: float
+    cpu_s: float
+    peak_rss_mb: float
+
+
+@dataclass(frozen=True)
+class Case:
+    """A named piece of work: ``run()`` does it once and returns its :class:`Run`."""
+
+    name: str
+    run: Callable[[], Run]
+
+
+def _maxrss_mb(ru: resource.struct_rusage) -> float:
+    # Linux reports kilobytes, macOS bytes
+    return ru.ru_maxrss / (1024.0 * 1024.0 if sys.platform == "darwin" else 1024.0)
+
+
+def call(name: str, fn: Callable[[], Any]) -> Case:
+    """An in-process case: ``fn()`` timed with ``perf_counter`` and ``process_time``."""
+
+    def run() -> Run:
+        c0, t0 = time.process_time(), time.perf_counter()
+        fn()
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        return Run(wall, cpu, _maxrss_mb(resource.getrusage(resource.RUSAGE_SELF)))
+
+    return Case(name, run)
+
+
+def command(name: str, argv: Sequence[str], *, env: Mapping[str, str] | None = None,
+            cwd: str | Path | None = None) -> Case:
+    """A whole-process case: ``argv`` run to completion (output discarded), timed by ``wait4``."""
+
+    def run() -> Run:
+        full_env = None if env is None else {**os.environ, **env}
+        t0 = time.perf_counter()
+        proc = subprocess.Popen(list(argv), env=full_env, cwd=cwd, stdout=subprocess.DEVNULL,
+                                stderr=subprocess.PIPE)
+        assert proc.stderr is not None
+        err = proc.stderr.read()
+        _, status, ru = os.wait4(proc.pid, 0)
+        wall = time.perf_counter() - t0
+        proc.returncode = os.waitstatus_to_exitcode(status)
+        if proc.returncode != 0:
+            raise RuntimeError(f"{name}: {' '.join(argv)} exited {proc.returncode}: "
+                               f"{err.decode(errors='replace')[-2000:]}")
+        return Run(wall, ru.ru_utime + ru.ru_stime, _maxrss_mb(ru))
+
+    return Case(name, run)
+
+
+@dataclass(frozen=True)
+class Stats:
+    """min / median / max of one quantity over the runs of a case."""
+
+    min: float
+    median: float
+    max: float
+
+    @classmethod
+    def of(cls, values: Sequence[float]) -> Stats:
+        return cls(min(values), statistics.median(values), max(values))
+
+
+def alternate(cases: Sequence[Case], *, rounds: int = 3, warmup: int = 1,
+              progress: bool = True) -> dict[str, list[Run]]:
+    """Run every case ``warmup`` times untimed, then ``rounds`` rounds of one run each, alternated.
+
+    The order within a round turns by one each round (A B C, B C A, ...), so no case always runs first.
+    """
+    if rounds < 1:
+        raise ValueError("rounds must be >= 1")
+    names = [c.name for c in cases]
+    if len(set(names)) != len(names):
+        raise ValueError(f"case names must be unique: {names}")
+    for c in cases:
+        for _ in range(warmup):
+            c.run()
+    runs: dict[str, list[Run]] = {c.name: [] for c in cases}
+    for r in range(rounds):
+        order = list(cases[r % len(cases):]) + list(cases[:r % len(cases)])
+        for c in order:
+            runs[c.name].append(c.run())
+            if progress:
+                print(f"  round {r + 1}/{rounds} {c.name}: {runs[c.name][-1].wall_s:.3f} s", file=sys.stderr,
+                      flush=True)
+    return runs
+
+
+def machine() -> dict[str, Any]:
+    """What the numbers were measured on."""
+    model = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    mem_gb = None
+    with contextlib.suppress(ValueError, OSError, AttributeError):
+        mem_gb = round(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2**30, 1)
+    return {"cores": os.cpu_count(), "cpu": model, "memory_gb": mem_gb, "python": platform.python_version(),
+            "platform": platform.platform()}
+
+
+@dataclass
+class Report:
+    """The results of one benchmark: printed as a table and written as JSON."""
+
+    name: str
+    description: str
+    rows: list[dict[str, Any]] = field(default_factory=list)
+    cases: dict[str, dict[str, Any]] = field(default_factory=dict)
+    load_before: float = dataclasses.field(default_factory=lambda: os.getloadavg()[0])
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def add_runs(self, runs: Mapping[str, Sequence[Run]], *, group: str = "") -> None:
+        """Record the runs of :func:`alternate` (optionally under a group label, e.g. an input size)."""
+        for name, rs in runs.items():
+            key = f"{group}: {name}" if group else name
+            self.cases[key] = {
+                "runs": len(rs),
+                "wall_s": dataclasses.asdict(Stats.of([r.wall_s for r in rs])),
+                "cpu_s": dataclasses.asdict(Stats.of([r.cpu_s for r in rs])),
+                "peak_rss_mb": dataclasses.asdict(Stats.of([r.peak_rss_mb for r in rs])),
+            }
+
+    def ratio(self, case: str, reference: str, what: str = "wall_s") -> tuple[float, float]:
+        """``case / reference`` of minima and of medians."""
+        a, b = self.cases[case][what], self.cases[reference][what]
+        return a["min"] / b["min"], a["median"] / b["median"]
+
+    def row(self, measure: str, trialproc: str, peer: str, ratio: str, command_line: str) -> None:
+        """One line of the README's performance table (every figure in it taken from this run)."""
+        self.rows.append({"measure": measure, "trialproc": trialproc, "peer": peer, "ratio": ratio,
+                          "command": command_line})
+
+    def print(self) -> None:
+        print(f"\n{self.name}: {self.description}")
+        m = machine()
+        print(f"machine: {m['cores']} cores, {m['cpu']}, {m['memory_gb']} GB; load average before "
+              f"{self.load_before:.2f}, now {os.getloadavg()[0]:.2f}")
+        print(f"{'case':58s} {'wall min / median / max s':>28s} {'cpu median s':>13s} {'peak RSS MB':>12s}")
+        for key, c in self.cases.items():
+            w = c["wall_s"]
+            print(f"{key:58s} {w['min']:9.4f} {w['median']:9.4f} {w['max']:9.4f} {c['cpu_s']['median']:13.4f} "
+                  f"{c['peak_rss_mb']['max']:12.1f}")
+        for r in self.rows:
+            print(f"- {r['measure']}: {r['trialproc']} | {r['peer']} | {r['ratio']}")
+
+    def write(self, directory: Path = RESULTS) -> Path:
+        """Write ``<directory>/<name>.json`` (atomically) and return its path."""
+        directory.mkdir(parents=True, exist_ok=True)
+        doc = {"name": self.name, "description": self.description,
+               "date": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+               "machine": machine(), "load_average": {"before": self.load_before, "after": os.getloadavg()[0]},
+               "cases": self.cases, "rows": self.rows, "extra": self.extra}
+        path = directory / f"{self.name}.json"
+        tmp = path.with_suffix(".json.tmp")
+        tmp.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
+        os.replace(tmp, path)
+        return path
+
+    def finish(self) -> Path:
+        """Print, then write; returns the JSON's path."""
+        self.print()
+        path = self.write()
+        print(f"results: {path.relative_to(path.parents[2]) if len(path.parents) > 2 else path}")
+        return path
+
+
+def fmt_ratio(r: tuple[float, float], *, unit: str = "x") -> str:
+    """``"1.09 / 1.12 x"``: the ratio of minima, then of medians."""
+    return f"{r[0]:.2f} / {r[1]:.2f} {unit}"
+
+
+__all__ += ["fmt_ratio"]
