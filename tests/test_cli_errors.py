@@ -145,3 +145,18 @@ def test_inspect_into_a_closed_pipe_ends_quietly() -> None:
         os.close(write_end)
     assert writer.returncode == 141
     assert writer.stderr.decode() == ""
+
+
+def test_only_the_first_stage_on_a_fresh_trial_runs_it_alone(make_trial: Any) -> None:
+    trial = make_trial()
+    pipeline = str(trial.parent / f"{trial.name}.pipeline.toml")
+    assert main(["process", str(trial), "--pipeline", pipeline, "--quiet", "--only", "ingest_imu"]) == 0
+    run = json.loads((trial / "out" / "summary.json").read_text())["_run"]["stages"]
+    assert run == {"ingest_imu": {"status": "done"},
+                   "deck_motion": {"status": "skipped", "reason": "not run yet (--only ingest_imu)"}}
+    gen = json.loads((trial / "out" / "generation.json").read_text())
+    assert gen["complete"] is False and gen["stale"] == ["deck_motion"]  # not the outputs of a whole run
+    assert (trial / "out" / "streams" / "imu_ship.parquet").exists()
+    assert not (trial / "out" / "streams" / "ship_at_sensor.parquet").exists()
+    assert _process(trial) == 0  # a full run then completes it
+    assert json.loads((trial / "out" / "generation.json").read_text())["complete"] is True

@@ -265,6 +265,10 @@ def run_pipeline(
         hit = None if must_run else _cached(cache_file, key, manifest)
         if hit is None and only is not None and only != name:
             hit = _cached_any(cache_file, name)
+            if hit is None and i > pipeline.stages.index(only):  # a later stage never run: left for a full run
+                records[name] = StageRecord(name, key, {}, {}, "skipped", 0.0, f"not run yet (--only {only})")
+                stale.append(name)
+                continue
             if hit is None:
                 raise ProcessingError(f"stage {name} has no earlier output; run without --only first")
             stale += [name] if hit.key != key else []
@@ -358,7 +362,8 @@ def _finish(manifest: Manifest, pipeline: Pipeline, typed: Mapping[str, Any], re
         if not _holds(out / n, t):
             write_text_atomic(out / n, t)
     if stale:
-        log.warning("%s: %s reused out of date (--only): out/ is not the outputs of one run", out, ", ".join(stale))
+        log.warning("%s: %s out of date or not run yet (--only): out/ is not the outputs of one run", out,
+                    ", ".join(stale))
         mark_stale(out, number, pipeline.name, pipeline.stages, stale)
         return
     write_generation(out, complete_record(out, number, pipeline.name, report.records, [out / n for n in texts]))
