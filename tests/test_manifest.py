@@ -57,7 +57,7 @@ GOOD = textwrap.dedent('''
 def _trial(tmp_path, text=GOOD, files=("imu/ship_mtig.txt", "imu/person_xbus.mtb", "video/cam1.MTS")):
     for f in files:
         (tmp_path / f).parent.mkdir(parents=True, exist_ok=True)
-        (tmp_path / f).write_bytes(b"x")
+        (tmp_path / f).write_bytes(b"\x47" + bytes(187) if f.startswith("video/") else b"x")  # an MPEG-TS packet
     (tmp_path / "trial.toml").write_text(text)
     return tmp_path
 
@@ -133,6 +133,37 @@ def test_manifest_errors_carry_the_line(tmp_path, old, new, key, at):
     assert sep, at
     line = head.count("\n") + 1
     with pytest.raises(ManifestError, match=rf"^trial.toml:{line}: {re.escape(key)}: expected"):
+        load_manifest(_trial(tmp_path, text))
+
+
+@pytest.mark.parametrize(
+    ("content", "why"),
+    [
+        (b"root:x:0:0:root:/root:/bin/bash\n", "text, not a video: it begins root:x:0:0:root:/roo"),
+        (b"", "an empty file"),
+        (bytes.fromhex("FAFF3600") + bytes(40), r"an Xsens MT binary log \(preamble FA FF\), not a video"),
+    ],
+)
+def test_a_camera_file_that_is_no_video_is_refused_with_the_reason(tmp_path, content, why):
+    trial = _trial(tmp_path)
+    (trial / "video" / "cam1.MTS").write_bytes(content)
+    with pytest.raises(ManifestError, match=rf"^trial.toml:\d+: camera\[0\].file: expected a video file \(AVI, MTS, "
+                                            rf"MP4, MOV, MKV ...\); got 'video/cam1.MTS \({why}\)'$"):
+        load_manifest(trial)
+
+
+@pytest.mark.parametrize("head", [b"RIFF\x00\x00\x00\x00AVI LIST", b"\x00\x00\x00\x20ftypisom", b"\x1a\x45\xdf\xa3",
+                                  b"\x47\x40\x00\x10", bytes(range(256))])
+def test_a_camera_file_that_may_be_a_video_is_accepted(tmp_path, head):
+    trial = _trial(tmp_path)
+    (trial / "video" / "cam1.MTS").write_bytes(head)
+    assert load_manifest(trial).cameras[0].file.name == "cam1.MTS"
+
+
+def test_two_cameras_on_one_file_are_refused_up_front(tmp_path):
+    text = GOOD.replace('[sync]', '[[camera]]\nid = "cam2"\nfile = "video/../video/cam1.MTS"\n\n[sync]')
+    with pytest.raises(ManifestError, match=r"^trial.toml:\d+: camera\[1\].file: expected a video of its own "
+                                            r"\(camera\[0\] 'cam1' is filmed in the same file\); got 'cam1.MTS'$"):
         load_manifest(_trial(tmp_path, text))
 
 

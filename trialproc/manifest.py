@@ -432,6 +432,55 @@ def _file(sec: _Section, k: str, root: Path, check: bool) -> Path:
     return p
 
 
+#: how the containers of camera videos begin: (offset, bytes) -> name
+_VIDEO_SIGNATURES = ((0, b"RIFF", "AVI"), (0, b"\x1a\x45\xdf\xa3", "Matroska"), (4, b"ftyp", "MP4/MOV"),
+                     (0, b"\x00\x00\x01\xba", "MPEG-PS"))
+
+
+def _not_a_video(head: bytes) -> str | None:
+    """Why a file beginning with ``head`` cannot be a camera's video, or None when it may be one.
+
+    Only what is surely no video is refused (an empty file, text, an Xsens
+    log): containers are many, and the decoder names what it cannot read.
+    """
+    if not head:
+        return "an empty file"
+    if any(head[o:o + len(sig)] == sig for o, sig, _ in _VIDEO_SIGNATURES) or head[:1] == b"\x47":
+        return None  # a known container, or MPEG-TS (sync byte 0x47)
+    if head[:2] == b"\xfa\xff":
+        return "an Xsens MT binary log (preamble FA FF), not a video"
+    try:
+        text = head.decode("utf-8")
+    except UnicodeDecodeError:
+        return None
+    if "\x00" not in text and all(c.isprintable() or c in "\t\r\n" for c in text[:-4]):
+        first = text.strip().splitlines()[0][:20].replace("'", "") if text.strip() else ""
+        return f"text, not a video: it begins {first}"
+    return None
+
+
+def _video(sec: _Section, k: str, root: Path, check: bool) -> Path:
+    """A camera's video file: :func:`_file`, and refused when its first bytes say it is no video."""
+    p = _file(sec, k, root, check)
+    if check:
+        with p.open("rb") as fh:
+            why = _not_a_video(fh.read(512))
+        if why is not None:
+            raise sec.err(k, "a video file (AVI, MTS, MP4, MOV, MKV ...)", f"{sec.get(k)} ({why})")
+    return p
+
+
+def _distinct_videos(cams: list[CameraInfo], path: Path) -> None:
+    """Each camera films its own video: two cameras on one file would be one camera seen twice."""
+    seen: dict[Path, int] = {}
+    for i, c in enumerate(cams):
+        if c.file in seen:
+            j = seen[c.file]
+            raise ManifestError(f"camera[{i}].file", f"a video of its own (camera[{j}] {cams[j].id!r} is filmed "
+                                f"in the same file)", str(c.file.name), path)
+        seen[c.file] = i
+
+
 def _files(sec: _Section, k: str, root: Path, check: bool) -> tuple[Path, ...]:
     v = sec.get(k, [])
     v = [v] if isinstance(v, str) else v
@@ -539,7 +588,7 @@ def parse_manifest(doc: Mapping[str, Any], path: str | Path, *, check_files: boo
         cams.append(
             CameraInfo(
                 sec.string("id"),
-                _file(sec, "file", root, check_files),
+                _video(sec, "file", root, check_files),
                 sec.string("calibration", ""),
                 sec.string("field_order", "auto", choices=("auto", "tff", "bff")),
                 _files(sec, "calibration_media", root, check_files),
@@ -547,6 +596,7 @@ def parse_manifest(doc: Mapping[str, Any], path: str | Path, *, check_files: boo
         )
         sec.finish()
     _unique_ids([c.id for c in cams], "camera", path)
+    _distinct_videos(cams, path)
 
     sy = _table(doc, "sync", path)
     reference = sy.string("reference", "ship")
@@ -620,7 +670,7 @@ def parse_manifest(doc: Mapping[str, Any], path: str | Path, *, check_files: boo
     cam_list = [c.id for c in cams]
     if not isinstance(vids, dict) or not all(k in cam_list and isinstance(v, str) for k, v in vids.items()):
         raise st.err("videos", f"a table camera id ({', '.join(cam_list)}) -> video path", vids)
-    static_videos = {k: _file(_Section(vids, "static.videos", path), k, root, check_files) for k in vids}
+    static_videos = {k: _video(_Section(vids, "static.videos", path), k, root, check_files) for k in vids}
     st.finish()
 
     ct = _table(doc, "calibration_target", path)
