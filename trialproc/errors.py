@@ -112,7 +112,9 @@ class MissingInputError(InputError, FileNotFoundError):
         self.path = Path(path)
         self.key = key
         by = f" (named by {key})" if key else ""
-        super().__init__(f"{self.path}: no such file{by}")
+        # readers refuse whatever is not a file; a folder given for a file is told as such
+        what = "is a folder, not a file" if self.path.is_dir() else "no such file"
+        super().__init__(f"{self.path}: {what}{by}")
 
 
 class ParameterError(InputError):

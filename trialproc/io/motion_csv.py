@@ -1,7 +1,8 @@
 """Read a deck-motion CSV (``MOTION.csv``) into a :class:`~trialproc.types.Stream`.
 
-The file is plain comma-separated text, one header row naming the columns,
-then one sample per row::
+The file is plain comma-separated text (or semicolon-separated with decimal
+commas, or tab-separated: told by the header row), one header row naming the
+columns, then one sample per row::
 
     # optional comment lines start with '#'
     t,roll,pitch,yaw,acc_x,acc_y,acc_z
@@ -163,13 +164,33 @@ def read_motion_csv(path: str | Path, *, strict: bool = False) -> tuple[Stream, 
     return stream, damage
 
 
+def _delimiter(text: str) -> str:
+    """The field separator, told by the first row (the header, whose names hold no separator).
+
+    A comma unless the header has none and has semicolons (the European
+    spreadsheet export, whose numbers then use a decimal comma) or tabs.
+    """
+    for line in io.StringIO(text):
+        s = line.strip()
+        if s and not s.startswith("#"):
+            if "," not in s:
+                for d in (";", "\t"):
+                    if d in s:
+                        return d
+            return ","
+    return ","
+
+
 def _records(text: str) -> list[tuple[int, list[str]]]:
+    """(line number, fields) of every row that is not empty or a comment; separator by :func:`_delimiter`."""
+    delim = _delimiter(text)
     out = []
     for line_no, line in enumerate(io.StringIO(text), start=1):
         s = line.strip()
         if not s or s.startswith("#"):
             continue
-        out.append((line_no, next(csv.reader([s]))))
+        fields = next(csv.reader([s], delimiter=delim))
+        out.append((line_no, fields if delim == "," else [f.replace(",", ".") for f in fields]))
     return out
 
 

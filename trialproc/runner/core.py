@@ -18,6 +18,7 @@ incomplete before its first write and records the complete set last, in
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import json
@@ -25,7 +26,9 @@ import logging
 import platform
 import sys
 import time
-from collections.abc import Callable, Iterable, Mapping
+import warnings
+from collections import Counter
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, cast
@@ -49,7 +52,8 @@ from .pipeline import Pipeline
 from .stage import MapFn, Stage, StageContext, StageOutput, StageRecord, params_to_dict, parse_params, serial_map
 
 __all__ = ["Stage", "StageContext", "StageOutput", "StageRecord", "RunReport", "run_pipeline",
-           "serial_map", "RecordingManifest", "manifest_values", "check_generation", "GenerationCheck", "json_safe"]
+           "serial_map", "RecordingManifest", "manifest_values", "check_generation", "GenerationCheck", "json_safe",
+           "runtime_warnings_logged"]
 
 log = logging.getLogger(__name__)
 
@@ -290,7 +294,8 @@ def _run_stage(stage: Stage, key: str, manifest: Manifest, gen: _Generation, ctx
         announce(f"stage {stage.name} ...")
     t0 = time.perf_counter()
     try:
-        res = stage.run(ctx)
+        with runtime_warnings_logged(stage.name):
+            res = stage.run(dataclasses.replace(ctx, map=_quiet_map(ctx.map, stage.name)))
     except TrialprocError as err:
         err.args = (f"stage {stage.name} failed: {err}; earlier outputs are intact, resume with "
                     f"'trialproc process {manifest.root} --from {stage.name}'",)
@@ -309,6 +314,40 @@ def _run_stage(stage: Stage, key: str, manifest: Manifest, gen: _Generation, ctx
         "files": {n: {"path": str(p.relative_to(out)), "sha256": sha256_file(p)} for n, p in res.files.items()},
     })
     return StageRecord(stage.name, key, dict(res.files), summary, "ran", dt, "", number)
+
+
+@contextlib.contextmanager
+def runtime_warnings_logged(where: str) -> Iterator[None]:
+    """Numerical warnings (numpy's ``RuntimeWarning``: a mean of an empty slice, NaN compared) go to the log.
+
+    On damaged input they are expected (a gap is NaN) and say nothing the
+    damage record does not: each distinct one is logged once at DEBUG with its
+    count, never printed to stderr. Other warnings pass on as they were.
+    """
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", RuntimeWarning)
+        yield
+    counts: Counter[tuple[str, str]] = Counter()
+    for w in caught:
+        if issubclass(w.category, RuntimeWarning):
+            counts[(str(w.message), f"{Path(w.filename).name}:{w.lineno}")] += 1
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    for (msg, at), n in counts.items():
+        log.debug("%s: %s (%s, x%d)", where, msg, at, n)
+
+
+def _call_quietly(fn: Callable[[Any], Any], where: str, item: Any) -> Any:
+    with runtime_warnings_logged(where):
+        return fn(item)
+
+
+def _quiet_map(map_fn: MapFn, where: str) -> MapFn:
+    """``map_fn`` whose tasks (in workers too) log their numerical warnings (:func:`runtime_warnings_logged`)."""
+    def quiet(fn: Callable[..., Any], items: Sequence[Any]) -> list[Any]:
+        return map_fn(functools.partial(_call_quietly, fn, where), items)
+
+    return quiet
 
 
 def json_safe(obj: Any) -> Any:
