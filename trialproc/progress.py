@@ -1,20 +1,23 @@
 """Progress reporting without printing from the library.
 
 Long computations accept ``progress: ProgressFn | None``, a callable
-``progress(done, total, label)``. The CLI passes a :class:`ProgressBar`; tests
-and scripts pass nothing.
+``progress(done, total, label)``. The CLI passes a :class:`ProgressBar`
+(tqdm bars, one per label); tests and scripts pass nothing.
 """
 
 from __future__ import annotations
 
 import sys
-import time
-from collections.abc import Callable
-from typing import TextIO
+from collections.abc import Callable, Mapping
+from typing import Any, TextIO
 
-__all__ = ["ProgressFn", "ProgressBar", "report"]
+__all__ = ["ProgressFn", "ProgressBar", "report", "unit_of", "UNITS"]
 
 ProgressFn = Callable[[int, int, str], None]
+
+#: the unit counted under a label, by the label's first word (``"led c1"`` counts fields);
+#: a label not listed counts its own last word (``"imu logs"``: logs, ``"trials"``: trials)
+UNITS: Mapping[str, str] = {"led": "fields", "render": "fields", "decode": "frames", "video": "frames"}
 
 
 def report(progress: ProgressFn | None, done: int, total: int, label: str) -> None:
@@ -23,36 +26,62 @@ def report(progress: ProgressFn | None, done: int, total: int, label: str) -> No
         progress(done, total, label)
 
 
-class ProgressBar:
-    """A one-line text bar with rate and time left, drawn on stderr at most 5 times/s."""
+def unit_of(label: str) -> str:
+    """What a bar labelled ``label`` counts (:data:`UNITS`, else the label's last word)."""
+    words = label.split()
+    if not words:
+        return "it"
+    return UNITS.get(words[0], words[-1])
 
-    def __init__(self, stream: TextIO | None = None, *, enabled: bool = True, unit: str = "it") -> None:
+
+class ProgressBar:
+    """tqdm bars on stderr, one per label, each counting the unit of its label (:func:`unit_of`).
+
+    A bar opens at its label's first call and closes when ``done`` reaches
+    ``total``; tqdm computes the rate over a smoothed window and shows none
+    before it has two ticks, so a first tick never reads as an absurd rate.
+
+    Parameters
+    ----------
+    stream : file, optional
+        Where the bars are drawn (stderr by default).
+    enabled : bool
+        False: draw nothing (``--quiet``, output not a terminal).
+    """
+
+    def __init__(self, stream: TextIO | None = None, *, enabled: bool = True) -> None:
         self.stream = stream or sys.stderr
         self.enabled = enabled
-        self.unit = unit
-        self._start: dict[str, float] = {}
-        self._last = 0.0
+        self._bars: dict[str, Any] = {}
 
     def __call__(self, done: int, total: int, label: str) -> None:
         if not self.enabled:
             return
-        now = time.monotonic()
-        t0 = self._start.setdefault(label, now)
-        finished = total > 0 and done >= total
-        if not finished and now - self._last < 0.2:
-            return
-        self._last = now
-        el = max(now - t0, 1e-9)
-        rate = done / el
-        if total > 0:
-            frac = min(done / total, 1.0)
-            bar = "#" * int(frac * 24)
-            left = (total - done) / rate if rate > 0 else float("inf")
-            eta = f"{left:5.0f}s left" if left != float("inf") else "  ?s left"
-            line = f"\r{label:>16} [{bar:<24}] {done}/{total} {rate:7.1f} {self.unit}/s {eta}"
+        bar = self._bars.get(label)
+        if bar is None:
+            from tqdm import tqdm
+
+            bar = tqdm(total=total if total > 0 else None, desc=label, unit=unit_of(label), file=self.stream,
+                       leave=True, dynamic_ncols=True, mininterval=0.2)
+            self._bars[label] = bar
+        if total > 0 and bar.total != total:
+            bar.total = total
+        bar.update(max(done - bar.n, 0))
+        if total > 0 and done >= total:
+            bar.close()
+            del self._bars[label]
+
+    def write(self, line: str) -> None:
+        """Print a line on the bars' stream without breaking an open bar (the runner's "stage X ...")."""
+        if self._bars:
+            from tqdm import tqdm
+
+            tqdm.write(line, file=self.stream)
         else:
-            line = f"\r{label:>16} {done} {rate:7.1f} {self.unit}/s"
-        self.stream.write(line)
-        if finished:
-            self.stream.write("\n")
-        self.stream.flush()
+            print(line, file=self.stream)
+
+    def close(self) -> None:
+        """Close the bars still open (a stage that ended short of its total)."""
+        for bar in self._bars.values():
+            bar.close()
+        self._bars.clear()

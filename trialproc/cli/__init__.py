@@ -65,8 +65,20 @@ def build_parser() -> argparse.ArgumentParser:
             raise
         p = sub.add_parser(mod.NAME, help=mod.HELP, description=mod.HELP, parents=[common])
         mod.register(p)
+        _common_below(p, common)
         p.set_defaults(_run=mod.run)
     return parser
+
+
+def _common_below(parser: argparse.ArgumentParser, common: argparse.ArgumentParser) -> None:
+    """Give the sub-sub-commands (``model design``, ``model simulate``) the shared options too."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for child in action.choices.values():
+                for opt in common._actions:
+                    if not any(s in child._option_string_actions for s in opt.option_strings):
+                        child._add_action(opt)
+                _common_below(child, common)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

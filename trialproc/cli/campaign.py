@@ -32,7 +32,7 @@ def run(args: argparse.Namespace) -> int:
 
     trials = find_trials(args.root)
     mode = "dask" if args.scheduler else ("serial" if args.serial else "processes")
-    bar = ProgressBar(enabled=not args.quiet and sys.stderr.isatty(), unit="trials")
+    bar = ProgressBar(enabled=not args.quiet and sys.stderr.isatty())
     with _Scheduler(args.scheduler, args.jobs) as scheduler:
         outcomes = run_campaign(trials, mode=mode, jobs=args.jobs, scheduler=scheduler, force=args.force,
                                 camera_jobs=args.camera_jobs, retries=args.retries, progress=bar)

@@ -36,9 +36,16 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import math
 from pathlib import Path
 from typing import Any
+
+log = logging.getLogger(__name__)
+
+#: foot length / body height (Drillis & Contini 1966, in Winter's segment table): the centre of pressure of a
+#: person standing on their feet lies no farther than this from the ankle
+FOOT_LENGTH_FRACTION = 0.152
 
 NAME = "model"
 HELP = "the postural control model: design gains and poles, or simulate one case"
@@ -53,8 +60,9 @@ _SECTIONS: dict[str, set[str]] = {
 
 
 def _design_args(p: argparse.ArgumentParser, *, required: bool) -> None:
-    p.add_argument("--mass", type=float, required=required, metavar="KG", help="body mass, kg")
-    p.add_argument("--height", type=float, required=required, metavar="M", help="body height, m")
+    std = "" if required else " (default: the thesis' standard subject, 77.3 kg and 1.754 m)"
+    p.add_argument("--mass", type=float, required=required, metavar="KG", help="body mass, kg" + std)
+    p.add_argument("--height", type=float, required=required, metavar="M", help="body height, m" + std)
     p.add_argument("--com-height", type=float, default=None, metavar="M", help="measured CoM height above the sole, m")
     p.add_argument("--wn", type=float, default=None, help="natural frequency of the dominant poles, rad/s (2.02)")
     p.add_argument("--zeta", type=float, default=None, help="damping ratio of the dominant poles (1.06)")
@@ -96,12 +104,18 @@ def run(args: argparse.Namespace) -> int:
 def _body_design(cfg: dict[str, dict[str, Any]]) -> tuple[Any, Any]:
     from ..errors import ParameterError
     from ..posture import anthropometry, design_controller
+    from ..posture.anthropometry import THESIS_SUBJECT
 
     subj, ctl = cfg.get("subject", {}), cfg.get("controller", {})
-    if "mass_kg" not in subj or "height_m" not in subj:
+    if ("mass_kg" in subj) != ("height_m" in subj):
         raise ParameterError(
-            "subject", "give the subject's mass and height (--mass KG --height M or [subject] in the case file)"
+            "subject", "give the subject's mass and height together (--mass KG --height M or [subject] in the case "
+            f"file), or neither for the thesis' standard subject {THESIS_SUBJECT[0]} kg, {THESIS_SUBJECT[1]} m"
         )
+    if "mass_kg" not in subj:
+        subj = {**subj, "mass_kg": THESIS_SUBJECT[0], "height_m": THESIS_SUBJECT[1]}
+        log.warning("no subject given: the thesis' standard subject (mid-size man, Moss et al. 2000), "
+                    "%.1f kg, %.3f m", *THESIS_SUBJECT)
     body = anthropometry(subj["mass_kg"], subj["height_m"], com_height_m=subj.get("com_height_m"))
     kw = {k: ctl[k] for k in ("wn", "zeta", "third_pole", "ff_kp_frac", "ff_kd_frac") if ctl.get(k) is not None}
     return body, design_controller(body, **kw)
@@ -171,10 +185,23 @@ def _run_simulate(args: argparse.Namespace) -> int:
         resample=bool(args.resample if args.resample is not None else sim_cfg.get("resample", False)),
     )
     path = write_stream(res.to_stream(), args.out)
+    _warn_cop(res.outputs["cop_m"], body)
     if not args.quiet:
         a = res.outputs["alpha"]
         print(f"{len(res.t)} samples, max |alpha| = {math.degrees(float(abs(a).max())):.2f} deg -> {path}")
     return 0
+
+
+def _warn_cop(cop_m: Any, body: Any) -> None:
+    """Warn when the centre of pressure leaves the feet: the person would step or fall, the model does neither."""
+    import numpy as np
+
+    reach = float(np.nanmax(np.abs(cop_m))) if len(cop_m) else 0.0
+    foot = FOOT_LENGTH_FRACTION * body.height
+    if reach > foot:
+        log.warning("the centre of pressure reaches %.2f m from the ankle, outside the feet (foot length %.2f m = "
+                    "%.3f x height): the input is too large for a person standing still (a smaller --step-deg?)",
+                    reach, foot, FOOT_LENGTH_FRACTION)
 
 
 def _observer(body: Any, kind: str, poles: Any) -> Any:

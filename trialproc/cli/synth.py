@@ -10,21 +10,34 @@ HELP = "write a synthetic trial folder (real file formats) with its ground truth
 
 
 def register(p: argparse.ArgumentParser) -> None:
+    from ..synth.scene import SynthConfig
+
+    d = SynthConfig()  # one set of defaults: the config's own
     p.add_argument("out_dir", metavar="OUT_DIR", help="folder to write (must be empty or absent)")
-    p.add_argument("--seed", type=int, default=1)
-    p.add_argument("--duration", type=float, default=60.0, help="trial length, s (>= 16)")
-    p.add_argument("--width", type=int, default=1920)
-    p.add_argument("--height", type=int, default=1080)
-    p.add_argument("--hs", type=float, default=1.0, help="significant wave height, m")
-    p.add_argument("--tp", type=float, default=5.0, help="peak period, s")
-    p.add_argument("--spectrum", default="jonswap", choices=["jonswap", "bretschneider", "pierson-moskowitz"])
-    p.add_argument("--wave-heading-deg", type=float, default=110.0, help="180 = head seas")
-    p.add_argument("--speed", type=float, default=4.0, help="ship speed, m/s (a speed of the RAO table)")
-    p.add_argument("--facing", default="port", choices=["port", "starboard", "forward", "aft"])
-    p.add_argument("--ship-format", default="ascii", choices=["ascii", "mtb", "mcap"])
-    p.add_argument("--person-format", default="mtb", choices=["ascii", "mtb", "mcap"])
-    p.add_argument("--codec", default="mjpeg", choices=["mjpeg", "h264"])
-    p.add_argument("--field-orders", default="tff,bff,tff", help="one per camera, e.g. tff,bff,tff")
+    p.add_argument("--seed", type=int, default=d.seed, help="seed of every random draw (default %(default)s)")
+    p.add_argument("--duration", type=float, default=d.duration_s, help="trial length, s, >= 16 (default %(default)s)")
+    p.add_argument("--width", type=int, default=d.width, help="video frame width, px (default %(default)s)")
+    p.add_argument("--height", type=int, default=d.height, help="video frame height, px, even (default %(default)s)")
+    p.add_argument("--hs", type=float, default=d.hs_m, help="significant wave height, m (default %(default)s)")
+    p.add_argument("--tp", type=float, default=d.tp_s, help="peak period, s (default %(default)s)")
+    p.add_argument("--spectrum", default=d.spectrum, choices=["jonswap", "bretschneider", "pierson-moskowitz"],
+                   help="wave spectrum (default %(default)s)")
+    p.add_argument("--wave-heading-deg", type=float, default=d.wave_heading_deg,
+                   help="wave heading relative to the ship, deg: 0 following, 90 beam from starboard, 180 head seas "
+                        "(default %(default)s)")
+    p.add_argument("--heading-deg", dest="wave_heading_deg", type=float, help=argparse.SUPPRESS)  # older name
+    p.add_argument("--speed", type=float, default=d.speed_mps,
+                   help="ship speed, m/s, a speed of the RAO table (default %(default)s)")
+    p.add_argument("--facing", default=d.facing, choices=["port", "starboard", "forward", "aft"],
+                   help="where the subject faces on deck (default %(default)s)")
+    p.add_argument("--ship-format", default=d.ship_format, choices=["ascii", "mtb", "mcap"],
+                   help="file format of the ship's MTi-G log (default %(default)s)")
+    p.add_argument("--person-format", default=d.person_format, choices=["ascii", "mtb", "mcap"],
+                   help="file format of the person's Xbus log (default %(default)s)")
+    p.add_argument("--codec", default=d.video_codec, choices=["mjpeg", "h264"],
+                   help="video codec of the cameras (default %(default)s)")
+    p.add_argument("--field-orders", default=",".join(d.field_orders),
+                   help="field order of each camera, comma-separated tff|bff (default %(default)s)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -44,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
                       speed_mps=args.speed, facing=args.facing, ship_format=args.ship_format,
                       person_format=args.person_format, video_codec=args.codec,
                       field_orders=tuple(args.field_orders.split(",")))
-    bar = ProgressBar(enabled=not args.quiet and sys.stderr.isatty(), unit="fields")
+    bar = ProgressBar(enabled=not args.quiet and sys.stderr.isatty())
     manifest = write_trial(generate_trial(cfg), out, progress=bar)
     if not args.quiet:
         print(f"synthetic trial: {manifest}")

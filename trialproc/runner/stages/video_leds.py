@@ -9,12 +9,14 @@ meta) and up to 20 diagnostic crops of fields where the LED was lost.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any
 
 from ...manifest import Manifest
+from ...progress import ProgressFn
 from ...video.led import LedTrackOptions
-from ..stage import Stage, StageContext, StageOutput
+from ..stage import Stage, StageContext, StageOutput, serial_map
 
 __all__ = ["video_leds_stage", "track_camera", "CameraJob", "CameraResult", "VideoLedsParams", "TrackParams"]
 
@@ -56,8 +58,12 @@ class CameraResult:
     summary: dict[str, Any]
 
 
-def track_camera(job: CameraJob) -> CameraResult:
-    """Track the LED through one camera's video (module level: runs in a worker too)."""
+def track_camera(job: CameraJob, progress: ProgressFn | None = None) -> CameraResult:
+    """Track the LED through one camera's video (module level: runs in a worker too).
+
+    ``progress(done, total, "led <camera>")`` is called every 50 fields when
+    given (only in this process: a callback does not cross to a worker).
+    """
     from ...io.streams import write_stream
     from ...io.video import iter_fields, png_writer, probe_video
     from ...types import DamageCounter
@@ -69,7 +75,7 @@ def track_camera(job: CameraJob) -> CameraResult:
         iter_fields(job.file, field_order=job.field_order, damage=video_damage), field_order=job.field_order,
         container_order=info.field_order, options=job.track, image_size=(info.width, info.height),
         diagnostic=png_writer(job.out_dir / "diagnostics" / job.camera), total_fields=2 * (info.n_frames or 0),
-        source=job.camera,
+        source=job.camera, progress=progress,
     )
     path = write_stream(leds.track.to_stream(camera_id=job.camera),
                         job.out_dir / "streams" / f"led_{job.camera}_device.parquet")
@@ -90,7 +96,9 @@ def video_leds_stage(ctx: StageContext) -> StageOutput:
     p: VideoLedsParams = ctx.params
     m = ctx.manifest
     jobs = [CameraJob(c.id, Path(c.file), c.field_order, m.out_dir, p.track) for c in m.cameras]
-    results: list[CameraResult] = ctx.map(track_camera, jobs)
+    # field-by-field progress in this process; a callback does not cross to worker processes
+    task = partial(track_camera, progress=ctx.progress) if ctx.map is serial_map else track_camera
+    results: list[CameraResult] = ctx.map(task, jobs)
     cams = {r.camera: r.summary for r in results}
     return StageOutput(files={f"led_{r.camera}_device": r.path for r in results},
                        summary={"cameras": cams, "led_fields_total": sum(c["led_fields"] for c in cams.values())})
