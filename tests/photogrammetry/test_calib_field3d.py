@@ -37,7 +37,7 @@ def test_3d_field_needs_an_initial_camera_then_recovers_the_truth() -> None:
     with pytest.raises(CalibrationError, match="not all on the plane z = 0.*an initial camera is needed"):
         calibrate_camera(views)
     start = CameraModel(1280, 720, 950.0, 950.0, 640.0, 360.0)
-    res = calibrate_camera(views, initial=start)
+    res = calibrate_camera(views, initial=start, terms=("k1", "k2", "p1", "p2"))
     assert res.rms_px < 0.15
     for name in ("fx", "fy", "cx", "cy", "k1", "k2"):
         err = abs(getattr(res.model, name) - getattr(TRUTH, name))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import cv2
@@ -11,6 +12,7 @@ import pytest
 from trialproc.errors import CalibrationError, ParameterError
 from trialproc.photogrammetry.calibrate import (
     CalibrationTarget,
+    TargetView,
     calibrate_camera,
     calibrate_from_frames,
     coverage_map,
@@ -36,10 +38,18 @@ def chess_images(shared_data: Path) -> list[tuple[str, np.ndarray]]:
     return _images(shared_data)
 
 
-def test_matches_opencv_reference_calibration(chess_images) -> None:  # noqa: ANN001
-    views = [detect_target(img, rows=6, cols=9, square_m=1.0, subpix_window=5, label=n) for n, img in chess_images]
+@pytest.fixture(scope="module")
+def chess_views(chess_images) -> list[TargetView]:  # noqa: ANN001
+    views = [detect_target(img, rows=6, cols=9, square_m=1.0, label=n) for n, img in chess_images]
     assert all(v is not None for v in views)
-    res = calibrate_camera([v for v in views if v is not None], flags=0)
+    return [v for v in views if v is not None]
+
+
+def test_matches_opencv_reference_calibration(chess_views) -> None:  # noqa: ANN001
+    # the sector-based detector finds all 13 boards; the window chosen is OpenCV's 5 on every view
+    assert {v.detector for v in chess_views} == {"sb"} and {v.subpix_window for v in chess_views} == {5}
+    res = calibrate_camera(chess_views)
+    assert res.lens is not None and res.lens.free == ("k1", "k2", "p1", "p2", "k3")  # k3 kept by AIC (1.9 sigma)
     assert res.rejected == []  # a clean set loses no view
     assert abs(res.rms_px - RMS_REF) < 0.01
     assert np.sum(np.abs(res.model.K - K_REF)) < 10
@@ -49,14 +59,16 @@ def test_matches_opencv_reference_calibration(chess_images) -> None:  # noqa: AN
     assert int(res.coverage.sum()) == 13 * 54
 
 
-def test_too_large_subpix_window_spoils_left02(chess_images) -> None:  # noqa: ANN001
+def test_too_large_subpix_window_is_lowered_and_named(chess_images) -> None:  # noqa: ANN001
+    # OpenCV's samples/data/left_intrinsics.yml used an 11 px half window; left02's 21 px squares allow 9
     views = [detect_target(img, rows=6, cols=9, square_m=0.025, subpix_window=11, label=n) for n, img in chess_images]
+    clamped = [(v.label, v.subpix_window) for v in views if v is not None and v.window_clamped]
+    assert clamped == [("left02.jpg", 9)]
     res = calibrate_camera([v for v in views if v is not None])
-    assert res.rejected == ["left02.jpg"]
-    assert res.per_view_rms_px["left02.jpg"] > 1.0
-    assert abs(res.first_rms_px - 0.39259) < 0.01  # OpenCV's samples/data/left_intrinsics.yml mean error
-    assert res.rms_px < 0.8 * res.first_rms_px
-    assert "left02.jpg" not in [v.label for v in res.views]
+    assert res.rejected == [] and res.rms_px < 0.25  # lowered, left02 no longer spoils the set
+    assert res.failed_gates == ["subpix_window: the sub-pixel window asked for is larger than the squares allow in "
+                                "1 view(s) (left02.jpg); it was lowered there - give a smaller --subpix-window or "
+                                "leave it to be chosen"]
 
 
 def test_no_target_found_and_too_few_views(chess_images) -> None:  # noqa: ANN001
@@ -72,13 +84,11 @@ def test_no_target_found_and_too_few_views(chess_images) -> None:  # noqa: ANN00
         detect_target(blank, pattern="hexagons")
 
 
-def test_select_views_drops_blur_and_duplicates(chess_images) -> None:  # noqa: ANN001
-    views = []
-    for n, img in chess_images:
-        views.append(detect_target(img, subpix_window=5, label=n))
-        views.append(detect_target(img, subpix_window=5, label=n + "-copy"))
+def test_select_views_drops_blur_and_duplicates(chess_images, chess_views) -> None:  # noqa: ANN001
+    views = [*chess_views, *(dataclasses.replace(v, label=v.label + "-copy") for v in chess_views)]
     blurred = cv2.GaussianBlur(chess_images[3][1], (0, 0), 3.0)
-    vb = detect_target(blurred, subpix_window=5, label="blurred")
+    assert detect_target(blurred, subpix_window=5) is None  # refused as blurred
+    vb = detect_target(blurred, subpix_window=5, label="blurred", refuse=False)
     assert vb is not None and vb.sharpness < 0.3 * np.median([v.sharpness for v in views])
     chosen = select_views([*views, vb], max_views=10)
     labels = [v.label for v in chosen]
@@ -104,28 +114,26 @@ def test_circle_grid_and_charuco_targets() -> None:
     assert np.allclose(vc.object_points[:, 2], 0.0)
 
 
-def test_coverage_png(chess_images) -> None:  # noqa: ANN001
-    views = [detect_target(img, subpix_window=5, label=n) for n, img in chess_images[:5]]
-    res = calibrate_camera([v for v in views if v is not None])
+def test_coverage_png(chess_views) -> None:  # noqa: ANN001
+    res = calibrate_camera(chess_views[:5])
     pic = render_coverage_map(res, scale=0.5)
     assert pic.shape == (240, 320, 3) and pic.dtype == np.uint8
     assert (pic[..., 1] > pic[..., 0]).any()  # green dots drawn
 
 
-def test_calibrate_from_frames_is_detect_select_calibrate(chess_images) -> None:  # noqa: ANN001
-    target = CalibrationTarget("chessboard", 6, 9, 1.0, 5)
+def test_calibrate_from_frames_is_detect_select_calibrate(chess_images, chess_views) -> None:  # noqa: ANN001
+    target = CalibrationTarget("chessboard", 6, 9, 1.0)
     frames = iter([(n, img) for n, img in chess_images] + [("blank", np.full((480, 640), 90, np.uint8))])
     res = calibrate_from_frames(frames, target, max_views=25)
     assert res.n_images == 14 and len(res.views) == 13 and res.rejected == []
     assert abs(res.rms_px - RMS_REF) < 0.01 and np.sum(np.abs(res.model.K - K_REF)) < 10
+    assert res.n_found == 13 and res.refused == {} and not res.failed_gates
     # the same as the three steps by hand
-    views = [detect_target(img, rows=6, cols=9, square_m=1.0, subpix_window=5, label=n) for n, img in chess_images]
-    by_hand = calibrate_camera(select_views([v for v in views if v is not None], max_views=25))
+    by_hand = calibrate_camera(select_views(chess_views, max_views=25))
     np.testing.assert_array_equal(res.model.params, by_hand.model.params)
     # fewer views kept; with rejection off there is no second adjustment
-    few = calibrate_from_frames(iter(chess_images), CalibrationTarget("chessboard", 6, 9, 0.025, 11), max_views=8,
-                                reject=False)
-    assert len(few.views) == 8 and few.n_images == 13 and few.rms_px == few.first_rms_px
+    few = calibrate_camera(select_views(chess_views, max_views=8), reject=False)
+    assert len(few.views) == 8 and few.rms_px == few.first_rms_px
 
 
 def test_calibrate_from_frames_names_what_to_check() -> None:

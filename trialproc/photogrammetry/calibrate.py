@@ -2,18 +2,22 @@
 
 The thesis calibrates each camcorder from a test field recorded from many
 viewpoints (5.3.2 b, 5.C.1). Here the test field is a planar target
-(chessboard, symmetric circle grid, or ChArUco board) and the adjustment is
-OpenCV's ``calibrateCamera`` (Zhang 2000, "A flexible new technique for camera
-calibration", with the Brown-Conrady lens model).
+(chessboard, symmetric circle grid, or ChArUco board) or a 3-D target field
+(points given by their coordinates, with an initial camera), and the
+adjustment is OpenCV's ``calibrateCamera`` (Zhang 2000, "A flexible new
+technique for camera calibration", with the Brown-Conrady lens model).
 
-Pipeline: :func:`detect_target` on every image (``cornerSubPix`` refinement),
-:func:`select_views` to keep a diverse, sharp subset of a video's frames
-(coverage of the image, variance of the Laplacian, board tilt diversity),
-:func:`calibrate_camera` with per-view RMS and rejection of views whose RMS is
-above ``median + k * MAD`` or twice the overall RMS, parameter sigmas from
-``stdDeviationsIntrinsics``, and a coverage map of the corners used.
+Pipeline: :func:`detect_target` on every image (both OpenCV chessboard
+detectors, the sub-pixel window chosen from the squares, blurred and combed
+views refused: :mod:`.calib_detect`), :func:`select_views` to keep a diverse,
+sharp subset of a video's frames, :func:`calibrate_camera` with the
+distortion terms chosen by the data (:mod:`.calib_model`), per-view RMS and
+rejection of views whose RMS is above ``median + k * MAD`` or twice the
+median, parameter sigmas from ``stdDeviationsIntrinsics``, a coverage map,
+and the absolute quality gates (:mod:`.calib_gates`).
 :func:`calibrate_from_frames` is the whole chain on a stream of frames: the
-one ``trialproc calibrate`` and the ``interior`` stage call.
+one ``trialproc calibrate`` and the ``interior`` stage call; with
+``refuse_poor`` it refuses a calibration that fails a gate.
 
 Images arrive as arrays (``io`` and the command line read files).
 """
@@ -30,15 +34,20 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._check import check_option, check_positive
-from ..errors import CalibrationError, ParameterError
+from ..errors import CalibrationError, InputError, ParameterError
+from .calib_detect import MAX_COMB_RATIO, MAX_EDGE_PX, find_board, refusal
+from .calib_gates import Gate, GateBounds, check_gates, coverage_share, failed_lines, loo_shift, tilt_spread_deg
+from .calib_model import DISTORTION_TERMS, LensModel, check_terms, choose_terms, term_flags
 from .camera import INTRINSIC_NAMES, CameraModel
 
 __all__ = [
+    "CalibrationRefusedError",
     "TargetView",
     "CalibrationTarget",
     "CalibrationResult",
     "calibrate_from_frames",
     "detect_target",
+    "inspect_image",
     "select_views",
     "calibrate_camera",
     "is_planar",
@@ -68,6 +77,16 @@ class TargetView:
         Variance of the Laplacian inside the target's bounding box.
     image_size : tuple of int
         ``(width, height)``.
+    detector : str
+        ``"sb"``, ``"classic"``, ``"circles"``, ``"charuco"`` ("" when given by the caller).
+    square_px : float
+        Shortest image distance between neighbouring target points.
+    subpix_window : int
+        ``cornerSubPix`` half window used (0: none).
+    window_clamped : bool
+        The window asked for was larger than the squares allow and was lowered.
+    edge_px, comb : float
+        Edge width (px) and comb ratio (:mod:`.calib_detect`).
     """
 
     label: str
@@ -75,6 +94,22 @@ class TargetView:
     object_points: Array
     sharpness: float
     image_size: tuple[int, int]
+    detector: str = ""
+    square_px: float = float("nan")
+    subpix_window: int = 0
+    window_clamped: bool = False
+    edge_px: float = float("nan")
+    comb: float = float("nan")
+
+
+class CalibrationRefusedError(CalibrationError, InputError):
+    """A calibration failed one or more quality gates (:mod:`.calib_gates`); one line per gate."""
+
+    def __init__(self, what: str, lines: Sequence[str]) -> None:
+        self.lines = list(lines)
+        n = len(self.lines)
+        super().__init__(f"{what}calibration refused by {n} quality gate{'s' if n > 1 else ''} (--accept-poor "
+                         "writes it anyway):\n" + "\n".join(f"  {x}" for x in self.lines))
 
 
 @dataclass(frozen=True)
@@ -101,6 +136,14 @@ class CalibrationResult:
         Corner counts per image cell.
     n_images : int
         Images searched for the target (:func:`calibrate_from_frames`; 0 when not counted).
+    lens : LensModel or None
+        The distortion terms adjusted and why.
+    gates : list of Gate
+        Every quality gate with its figure (empty when not checked).
+    refused : dict
+        Views found but refused (label -> reason: blurred, combed).
+    n_found : int
+        Images in which the target was found (:func:`calibrate_from_frames`).
     """
 
     model: CameraModel
@@ -112,6 +155,15 @@ class CalibrationResult:
     threshold_px: float
     coverage: NDArray[np.int64] = field(repr=False, default_factory=lambda: np.zeros((0, 0), np.int64))
     n_images: int = 0
+    lens: LensModel | None = None
+    gates: list[Gate] = field(default_factory=list)
+    refused: dict[str, str] = field(default_factory=dict)
+    n_found: int = 0
+
+    @property
+    def failed_gates(self) -> list[str]:
+        """``"<gate>: <why>"`` for every failed gate."""
+        return failed_lines(self.gates)
 
 
 @dataclass(frozen=True)
@@ -125,33 +177,33 @@ class CalibrationTarget:
         Inner corners (chessboard), circle rows/columns, or squares (ChArUco); 2 or more each.
     square_m : float
         Square (or circle spacing) size, m.
-    subpix_window : int
-        ``cornerSubPix`` half window, px (:func:`detect_target`).
+    subpix_window : int or None
+        ``cornerSubPix`` half window, px; None chooses it from the squares (:func:`detect_target`).
+    max_edge_px, max_comb_ratio : float
+        Views with wider edges (blurred) or a larger comb ratio (interlaced, moving) are refused.
     """
 
     pattern: str
     rows: int
     cols: int
     square_m: float
-    subpix_window: int
+    subpix_window: int | None = None
+    max_edge_px: float = MAX_EDGE_PX
+    max_comb_ratio: float = MAX_COMB_RATIO
 
     def __post_init__(self) -> None:
         check_option("pattern", self.pattern, PATTERNS)
         check_positive("square_m", self.square_m)
         if int(self.rows) < 2 or int(self.cols) < 2:
             raise ParameterError("rows/cols", f"need at least 2 each, got {self.rows}x{self.cols}")
-        if int(self.subpix_window) < 1:
+        check_positive("max_edge_px", self.max_edge_px)
+        check_positive("max_comb_ratio", self.max_comb_ratio)
+        if self.subpix_window is not None and int(self.subpix_window) < 1:
             raise ParameterError("subpix_window", f"must be at least 1 px, got {self.subpix_window}")
 
     def describe(self) -> str:
         """``"chessboard of 9x6"`` (columns x rows)."""
         return f"{self.pattern} of {self.cols}x{self.rows}"
-
-
-def _board_points(rows: int, cols: int, square_m: float) -> Array:
-    g = np.zeros((rows * cols, 3))
-    g[:, :2] = np.indices((cols, rows)).T.reshape(-1, 2) * square_m
-    return g
 
 
 def detect_target(
@@ -161,8 +213,11 @@ def detect_target(
     rows: int = 6,
     cols: int = 9,
     square_m: float = 0.025,
-    subpix_window: int = 11,
+    subpix_window: int | None = None,
     label: str = "",
+    refuse: bool = True,
+    max_edge_px: float = MAX_EDGE_PX,
+    max_comb_ratio: float = MAX_COMB_RATIO,
 ) -> TargetView | None:
     """Find the calibration target in one grey image.
 
@@ -175,17 +230,41 @@ def detect_target(
         Inner corners (chessboard), circle rows/columns, or squares (ChArUco).
     square_m : float
         Square (or circle spacing) size, m.
-    subpix_window : int
+    subpix_window : int or None
         OpenCV ``cornerSubPix`` half window: the search window is
-        ``(2 w + 1) x (2 w + 1)`` px. Keep it below about half a square's
-        image size (a too large window pulls corners towards neighbours).
+        ``(2 w + 1) x (2 w + 1)`` px. None: 5, lowered on small squares; a
+        window larger than the squares allow is lowered to the bound and the
+        view marked ``window_clamped`` (:mod:`.calib_detect`).
     label : str
+    refuse : bool
+        Return None for blurred or combed views (:func:`inspect_image` says why).
+    max_edge_px, max_comb_ratio : float
+        Bounds of the blur and comb checks.
 
     Returns
     -------
     TargetView or None
-        None when the target is not found.
+        None when the target is not found (or the view is refused).
     """
+    view, why = inspect_image(image, pattern=pattern, rows=rows, cols=cols, square_m=square_m,
+                              subpix_window=subpix_window, label=label, max_edge_px=max_edge_px,
+                              max_comb_ratio=max_comb_ratio)
+    return view if (not why or not refuse) else None
+
+
+def inspect_image(
+    image: NDArray[Any],
+    *,
+    pattern: str = "chessboard",
+    rows: int = 6,
+    cols: int = 9,
+    square_m: float = 0.025,
+    subpix_window: int | None = None,
+    label: str = "",
+    max_edge_px: float = MAX_EDGE_PX,
+    max_comb_ratio: float = MAX_COMB_RATIO,
+) -> tuple[TargetView | None, str]:
+    """:func:`detect_target` with the verdict: ``(view, "")``, ``(view, reason refused)`` or ``(None, "not found")``."""
     import cv2
 
     check_option("pattern", pattern, PATTERNS)
@@ -197,45 +276,18 @@ def detect_target(
         raise ParameterError("image", f"must be a grey image (height, width), got shape {img.shape}")
     img = img.astype(np.uint8, copy=False)
     size = (int(img.shape[1]), int(img.shape[0]))
-    if pattern == "charuco":
-        found = _detect_charuco(img, rows, cols, square_m)
-        if found is None:
-            return None
-        pts, obj = found
-    elif pattern == "circles":
-        ok, c = cv2.findCirclesGrid(img, (cols, rows), flags=cv2.CALIB_CB_SYMMETRIC_GRID)
-        if not ok:
-            return None
-        pts, obj = c.reshape(-1, 2).astype(np.float64), _board_points(rows, cols, square_m)
-    else:
-        ok, c = cv2.findChessboardCorners(img, (cols, rows))
-        if not ok:
-            return None
-        w = int(subpix_window)
-        crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 30, 0.1)  # OpenCV's own calibration test
-        c = cv2.cornerSubPix(img, c, (w, w), (-1, -1), crit)
-        pts, obj = c.reshape(-1, 2).astype(np.float64), _board_points(rows, cols, square_m)
+    found = find_board(img, pattern, int(rows), int(cols), square_m, subpix_window)
+    if found is None:
+        return None, "not found"
+    pts = found.image_points
+    why, width, comb = refusal(img, pts, max_edge_px=max_edge_px, max_comb_ratio=max_comb_ratio)
     x0, y0 = np.floor(pts.min(axis=0)).astype(int)
     x1, y1 = np.ceil(pts.max(axis=0)).astype(int)
     roi = img[max(y0, 0) : y1 + 1, max(x0, 0) : x1 + 1]
     sharp = float(cv2.Laplacian(roi, cv2.CV_64F).var()) if roi.size else 0.0
-    return TargetView(label, pts, obj, sharp, size)
-
-
-def _detect_charuco(img: NDArray[np.uint8], rows: int, cols: int, square_m: float) -> tuple[Array, Array] | None:
-    import cv2
-
-    if not hasattr(cv2, "aruco"):
-        raise CalibrationError("ChArUco needs OpenCV's aruco module, which this OpenCV build lacks")
-    aruco = cv2.aruco
-    dictionary = aruco.getPredefinedDictionary(aruco.DICT_4X4_50)
-    board = aruco.CharucoBoard((cols, rows), square_m, 0.7 * square_m, dictionary)
-    detector = aruco.CharucoDetector(board)
-    corners, ids, _, _ = detector.detectBoard(img)
-    if corners is None or ids is None or len(ids) < 6:
-        return None
-    obj = np.asarray(board.getChessboardCorners(), dtype=np.float64)[ids.ravel()]
-    return corners.reshape(-1, 2).astype(np.float64), obj
+    view = TargetView(label, pts, found.object_points, sharp, size, found.detector, found.square_px,
+                      found.subpix_window, found.window_clamped, width, comb)
+    return view, why
 
 
 def _cells(view: TargetView, grid: tuple[int, int]) -> set[tuple[int, int]]:
@@ -405,6 +457,66 @@ def _run(views: Sequence[TargetView], size: tuple[int, int], flags: int, K0: Any
             np.asarray(per_view, dtype=np.float64).ravel())
 
 
+def _params(K: Any, dist: Any, std: Array) -> tuple[dict[str, float], dict[str, float]]:
+    """Values and sigmas by :data:`INTRINSIC_NAMES` (sigma 0 for held terms)."""
+    d = np.zeros(5)
+    dv = np.asarray(dist, dtype=np.float64).ravel()
+    d[: min(5, dv.size)] = dv[:5]
+    values = [K[0, 0], K[1, 1], K[0, 2], K[1, 2], *d]
+    sig = np.zeros(len(INTRINSIC_NAMES))
+    sig[: min(len(sig), std.size)] = std[: len(sig)]  # OpenCV orders fx, fy, cx, cy, k1, k2, p1, p2, k3 as well
+    return ({n: float(v) for n, v in zip(INTRINSIC_NAMES, values, strict=True)},
+            {n: float(x) for n, x in zip(INTRINSIC_NAMES, sig, strict=True) if np.isfinite(x)})
+
+
+@dataclass
+class _Adjust:
+    """One set of views, its start and the flags every adjustment of it shares."""
+
+    size: tuple[int, int]
+    flags: int
+    K0: Any
+    d0: Any
+
+    def fit(self, views: Sequence[TargetView], free: Sequence[str]) -> tuple[float, Any, Any, Array, Array]:
+        return _run(views, self.size, self.flags | term_flags(free), self.K0, self.d0)
+
+    def choose(self, views: Sequence[TargetView], terms: str | Sequence[str], fix: Sequence[str]) -> LensModel:
+        if not isinstance(terms, str) or terms != "auto":
+            free = DISTORTION_TERMS if terms == "free" else tuple(terms)
+            bad = [t for t in free if t not in DISTORTION_TERMS]
+            if bad:
+                raise ParameterError("terms", f"unknown term(s) {bad}; known: {' '.join(DISTORTION_TERMS)}")
+            free = tuple(t for t in DISTORTION_TERMS if t in free and t not in fix)
+            user = f"; fixed by the user: {' '.join(fix)}" if fix else ""
+            return LensModel(free, tuple(t for t in DISTORTION_TERMS if t not in free),
+                             f"terms given: {' '.join(free) or 'no distortion'}{user}")
+
+        def fit(free: tuple[str, ...]) -> tuple[float, int, dict[str, float], dict[str, float]]:
+            rms, K, dist, std, _ = self.fit(views, free)
+            values, sigmas = _params(K, dist, std)
+            return rms, sum(len(v.image_points) for v in views), values, sigmas
+
+        return choose_terms(fit, fix)
+
+
+def _stability(adj: _Adjust, views: Sequence[TargetView], free: Sequence[str], values: dict[str, float],
+               sigmas: dict[str, float]) -> tuple[float, str, str]:
+    if len(views) < 4:
+        return 0.0, "", ""
+
+    def refit(i: int) -> dict[str, float]:
+        _, K, dist, std, _ = adj.fit([v for j, v in enumerate(views) if j != i], free)
+        return _params(K, dist, std)[0]
+
+    shift, name, at = loo_shift(len(views), values, sigmas, refit)
+    return shift, name, views[at].label if at >= 0 else ""
+
+
+def _tilt(views: Sequence[TargetView]) -> float:
+    return tilt_spread_deg(np.array([_board_normal(v) for v in views]))
+
+
 def calibrate_camera(
     views: Iterable[TargetView],
     *,
@@ -415,6 +527,10 @@ def calibrate_camera(
     min_views: int = 3,
     grid: tuple[int, int] = (6, 8),
     initial: CameraModel | None = None,
+    terms: str | Sequence[str] = "auto",
+    fix: Sequence[str] = (),
+    model: str = "standard",
+    bounds: GateBounds | None = None,
 ) -> CalibrationResult:
     """Calibrate one camera from target views (OpenCV ``calibrateCamera``).
 
@@ -424,22 +540,34 @@ def calibrate_camera(
         All from images of one size. Object points off the plane z = 0 (a
         3-D target field) need ``initial``.
     flags : int
-        OpenCV calibration flags (0: fx, fy, cx, cy, k1, k2, p1, p2, k3 free).
+        Further OpenCV calibration flags, added to those holding the
+        distortion terms not adjusted (e.g. ``CALIB_FIX_ASPECT_RATIO``).
     reject : bool
         Drop the flagged views and adjust again.
     k_mad, ratio : float
         A view is bad when its RMS exceeds both ``median + k_mad * 1.4826 MAD``
         of the per-view RMS and ``ratio`` times their median.
     min_views : int
+        Fewest views to adjust at all (the ``views`` gate asks for more).
     grid : (rows, cols)
         Cells of the coverage map.
     initial : CameraModel, optional
         Starting intrinsics (OpenCV's ``CALIB_USE_INTRINSIC_GUESS``); required
         when the object points are not planar, optional for boards.
+    terms : "auto", "free" or sequence of str
+        Distortion terms adjusted: chosen by the data (:mod:`.calib_model`),
+        all five (OpenCV's flags 0), or exactly those given.
+    fix : sequence of str
+        Terms held at 0 (or at ``initial``'s value) whatever ``terms`` says.
+    model : {"standard", "rational"}
+        Only the standard Brown-Conrady model is available.
+    bounds : GateBounds, optional
+        Bounds of the quality gates (default :class:`~.calib_gates.GateBounds`).
 
     Returns
     -------
     CalibrationResult
+        With the lens model chosen and every gate's figure.
 
     Raises
     ------
@@ -447,6 +575,7 @@ def calibrate_camera(
         Too few views, views of different image sizes, a 3-D target without
         ``initial``, or ``initial`` of another image size.
     """
+    held = check_terms(fix, model)
     vs = list(views)
     if len(vs) < min_views:
         raise CalibrationError(
@@ -457,22 +586,26 @@ def calibrate_camera(
     if len(sizes) > 1:
         raise CalibrationError(f"views come from images of different sizes {sorted(sizes)}; calibrate each size apart")
     size = vs[0].image_size
-    flags, K0, d0 = _start(vs, size, flags, initial)
-    rms0, K, dist, std, per_view = _run(vs, size, flags, K0, d0)
+    adj = _Adjust(size, *_start(vs, size, flags, initial))
+    lens = adj.choose(vs, terms, held)
+    rms0, K, dist, std, per_view = adj.fit(vs, lens.free)
     bad, thr = _flag_views(per_view, k_mad, ratio)
     per = {v.label: float(e) for v, e in zip(vs, per_view, strict=True)}
     rejected = [v.label for v, b in zip(vs, bad, strict=True) if b]
     for lab in rejected:
         log.warning("calibration view %s has RMS %.3f px > %.3f px: flagged", lab, per[lab], thr)
-    used = vs
-    rms = rms0
+    used, rms = vs, rms0
     if reject and rejected and len(vs) - len(rejected) >= min_views:
         used = [v for v, b in zip(vs, bad, strict=True) if not b]
-        rms, K, dist, std, _ = _run(used, size, flags, K0, d0)
-    sig = {n: float(s) for n, s in zip(INTRINSIC_NAMES, std[: len(INTRINSIC_NAMES)], strict=False)}
-    # OpenCV orders stdDeviationsIntrinsics fx, fy, cx, cy, k1, k2, p1, p2, k3 - the same as INTRINSIC_NAMES
-    model = CameraModel.from_opencv(K, dist, size, sigmas={k: v for k, v in sig.items() if np.isfinite(v)})
-    return CalibrationResult(model, rms, per, rejected, list(used), rms0, thr, coverage_map(used, size, grid=grid))
+        lens = adj.choose(used, terms, held)
+        rms, K, dist, std, _ = adj.fit(used, lens.free)
+    values, sig = _params(K, dist, std)
+    cam = CameraModel.from_opencv(K, dist, size, sigmas={k: v for k, v in sig.items() if v > 0})
+    gates = check_gates(rms_px=rms, n_views=len(used), coverage=coverage_share(used, size, grid),
+                        tilt_deg=_tilt(used), loo=_stability(adj, used, lens.free, values, sig),
+                        clamped=[v.label for v in used if v.window_clamped], bounds=bounds or GateBounds())
+    return CalibrationResult(cam, rms, per, rejected, list(used), rms0, thr, coverage_map(used, size, grid=grid),
+                             lens=lens, gates=gates)
 
 
 def calibrate_from_frames(
@@ -485,8 +618,13 @@ def calibrate_from_frames(
     what: str = "",
     hint: str = "check the pattern, its rows and columns (inner corners for a chessboard) and that the whole "
                 "target is in view",
+    terms: str | Sequence[str] = "auto",
+    fix: Sequence[str] = (),
+    model: str = "standard",
+    bounds: GateBounds | None = None,
+    refuse_poor: bool = False,
 ) -> CalibrationResult:
-    """Calibrate a camera from its target images or video frames: detect, select, calibrate.
+    """Calibrate a camera from its target images or video frames: detect, select, calibrate, check.
 
     Parameters
     ----------
@@ -501,27 +639,46 @@ def calibrate_from_frames(
         Starting intrinsics (:func:`calibrate_camera`).
     what, hint : str
         Start and end of the message when no image shows the target (which camera, what to check).
+    terms, fix, model, bounds
+        As :func:`calibrate_camera`.
+    refuse_poor : bool
+        Raise :class:`CalibrationRefusedError` when a quality gate fails (``trialproc calibrate`` does, unless
+        ``--accept-poor``); otherwise the failed gates are in the result.
 
     Returns
     -------
     CalibrationResult
-        With :attr:`~CalibrationResult.n_images` the images searched.
+        With :attr:`~CalibrationResult.n_images` the images searched,
+        ``n_found`` those showing the target and ``refused`` the views refused.
 
     Raises
     ------
     CalibrationError
         The target is in no image, or in too few.
+    CalibrationRefusedError
+        A quality gate failed and ``refuse_poor`` is true (one line per gate).
     """
     if int(max_views) < 1:
         raise ParameterError("max_views", f"must be at least 1, got {max_views}")
-    n, views = 0, []
+    n, views, refused = 0, [], {}
     for label, img in frames:
         n += 1
-        v = detect_target(img, pattern=target.pattern, rows=target.rows, cols=target.cols, square_m=target.square_m,
-                          subpix_window=target.subpix_window, label=label)
-        if v is not None:
+        v, why = inspect_image(img, pattern=target.pattern, rows=target.rows, cols=target.cols,
+                               square_m=target.square_m, subpix_window=target.subpix_window, label=label,
+                               max_edge_px=target.max_edge_px, max_comb_ratio=target.max_comb_ratio)
+        if v is not None and not why:
             views.append(v)
-    if not views:
+        elif v is not None:
+            refused[label] = why
+    if not views and not refused:
         raise CalibrationError(f"{what}no {target.describe()} found in any of {n} image(s); {hint}")
-    res = calibrate_camera(select_views(views, max_views=max_views), reject=reject, initial=initial)
-    return dataclasses.replace(res, n_images=n)
+    if not views:
+        first = next(iter(refused.items()))
+        raise CalibrationError(f"{what}the {target.describe()} was found in {len(refused)} image(s) but every view "
+                               f"was refused (e.g. {first[0]}: {first[1]})")
+    res = calibrate_camera(select_views(views, max_views=max_views), reject=reject, initial=initial, terms=terms,
+                           fix=fix, model=model, bounds=bounds)
+    res = dataclasses.replace(res, n_images=n, refused=refused, n_found=len(views) + len(refused))
+    if res.failed_gates and refuse_poor:
+        raise CalibrationRefusedError(what, res.failed_gates)
+    return res

@@ -1,0 +1,133 @@
+"""The lens model chosen by the data: which distortion terms a calibration adjusts.
+
+OpenCV's ``calibrateCamera`` adjusts fx, fy, cx, cy and, unless told to hold
+them, the Brown-Conrady terms k1, k2, p1, p2, k3. A term the views do not
+determine still moves, and drags its correlated neighbours with it (k3 with
+k2 above all). So the terms enter one by one, in the order of the usual
+lens hierarchy, and stay only when the data ask for them:
+
+1. start from fx, fy, cx, cy with no distortion;
+2. try k1, then k2 (only after k1), then the decentring pair p1, p2
+   (OpenCV adjusts them together), then k3 (only after k2);
+3. a candidate is kept when it lowers Akaike's information criterion of the
+   reprojection residuals, ``AIC = N ln(SSR / N) + 2 q`` (N residual
+   coordinates, q adjusted parameters): its likelihood-ratio gain
+   ``N ln(SSR_without / SSR_with)`` must exceed 2 per added parameter. For one
+   term this is the same as ``|value| > sqrt(2) sigma`` (a z-test at about
+   16 %) when the residuals are independent; the printed reason gives both
+   the gain and ``|value| / sigma``.
+
+A term the user fixes (``fix``) is never tried and stays at 0 (or at the
+initial camera's value). ``terms="free"`` adjusts every term, as OpenCV's
+flags 0 do. The rational model (k4-k6) is not available: the camera model
+of this package holds k1, k2, k3, p1, p2 only.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import ParameterError
+
+__all__ = ["DISTORTION_TERMS", "LensModel", "term_flags", "check_terms", "choose_terms", "MODELS"]
+
+#: distortion terms in the order they are tried
+DISTORTION_TERMS = ("k1", "k2", "p1", "p2", "k3")
+#: lens models that can be asked for
+MODELS = ("standard", "rational")
+_GROUPS: tuple[tuple[str, ...], ...] = (("k1",), ("k2",), ("p1", "p2"), ("k3",))
+_NEEDS = {"k2": "k1", "k3": "k2"}
+
+
+@dataclass(frozen=True)
+class LensModel:
+    """The distortion terms adjusted and why.
+
+    Attributes
+    ----------
+    free : tuple of str
+        Adjusted distortion terms (:data:`DISTORTION_TERMS` order).
+    fixed : tuple of str
+        Terms held (at 0 or the initial camera's value).
+    reason : str
+        One line: how the terms were chosen.
+    steps : list of dict
+        Every candidate tried: ``term``, ``gain`` (likelihood-ratio gain), ``needed`` (2 per parameter),
+        ``t`` (|value| / sigma), ``kept``.
+    """
+
+    free: tuple[str, ...]
+    fixed: tuple[str, ...]
+    reason: str
+    steps: list[dict[str, object]] = field(default_factory=list)
+
+
+def term_flags(free: Sequence[str]) -> int:
+    """OpenCV calibration flags holding every distortion term not in ``free``."""
+    import cv2
+
+    held = {"k1": cv2.CALIB_FIX_K1, "k2": cv2.CALIB_FIX_K2, "k3": cv2.CALIB_FIX_K3}
+    flags = 0
+    for name, bit in held.items():
+        if name not in free:
+            flags |= bit
+    if "p1" not in free or "p2" not in free:
+        flags |= cv2.CALIB_FIX_TANGENT_DIST
+    return int(flags)
+
+
+def check_terms(fix: Sequence[str], model: str) -> tuple[str, ...]:
+    """The fixed terms, validated; p1 and p2 go together (OpenCV holds the pair)."""
+    if model not in MODELS:
+        raise ParameterError("model", f"must be one of {', '.join(MODELS)}, got {model!r}")
+    if model == "rational":
+        raise ParameterError("model", "rational (k4-k6) is not available: the camera model holds k1, k2, k3, "
+                                      "p1 and p2 only; use standard")
+    bad = [t for t in fix if t not in DISTORTION_TERMS]
+    if bad:
+        raise ParameterError("fix", f"unknown term(s) {bad}; known: {' '.join(DISTORTION_TERMS)}")
+    out = set(fix)
+    if out & {"p1", "p2"}:
+        out |= {"p1", "p2"}
+    return tuple(t for t in DISTORTION_TERMS if t in out)
+
+
+#: one adjustment: free terms -> (rms px, number of points, values and sigmas by name)
+Fit = Callable[[tuple[str, ...]], tuple[float, int, dict[str, float], dict[str, float]]]
+
+
+def choose_terms(fit: Fit, fix: Sequence[str] = ()) -> LensModel:
+    """Forward selection of the distortion terms by AIC (module docstring).
+
+    Parameters
+    ----------
+    fit : callable
+        ``fit(free_terms) -> (rms_px, n_points, values, sigmas)``.
+    fix : sequence of str
+        Terms never tried.
+    """
+    free: tuple[str, ...] = ()
+    rms, n_pts, _, _ = fit(free)
+    steps: list[dict[str, object]] = []
+    for group in _GROUPS:
+        if any(t in fix for t in group) or (group[0] in _NEEDS and _NEEDS[group[0]] not in free):
+            continue
+        trial = tuple(t for t in DISTORTION_TERMS if t in free or t in group)
+        rms_t, _, values, sigmas = fit(trial)
+        n = 2 * n_pts
+        gain = float(n * np.log(max(rms, 1e-12) ** 2 / max(rms_t, 1e-12) ** 2))
+        t = max(abs(values[g]) / sigmas[g] if sigmas.get(g, 0) > 0 else np.inf for g in group)
+        kept = gain > 2.0 * len(group)
+        steps.append({"term": "+".join(group), "gain": round(gain, 2), "needed": 2 * len(group),
+                      "t": round(float(t), 2), "kept": kept})
+        if kept:
+            free, rms = trial, rms_t
+    fixed = tuple(t for t in DISTORTION_TERMS if t not in free)
+    said = ", ".join(f"{s['term']} {'kept' if s['kept'] else 'held'} (AIC gain {s['gain']} vs {s['needed']}, "
+                     f"|value|/sigma {s['t']})" for s in steps)
+    user = f"; fixed by the user: {' '.join(fix)}" if fix else ""
+    reason = f"terms chosen by AIC: {said or 'none tried'}{user}"
+    return LensModel(free, fixed, reason, steps)
