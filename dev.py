@@ -6,6 +6,7 @@
     python3 dev.py test --all    # include the slow tests
     python3 dev.py test --no-gates tests/runner   # only the named tests (no ruff, no mypy)
     python3 dev.py bench NAME    # set up (with benchmark extras), run bench/NAME.py
+    python3 dev.py bench all     # every benchmark (quick, honest settings), then the README's table
 
 The environment lives in .venv/ (benchmarks: .venv-bench/, which also holds the peer tools they
 compare against) and is updated when pyproject.toml changes.
@@ -17,6 +18,7 @@ import hashlib
 import os
 import subprocess
 import sys
+import time
 import venv
 from pathlib import Path
 
@@ -92,6 +94,46 @@ def test(rest: list[str]) -> int:
     return 0
 
 
+#: what `bench all` runs: every benchmark, at least 3 alternated rounds, the settings its README row states
+BENCH_ALL: tuple[tuple[str, ...], ...] = (
+    ("bench_posture", "--rounds", "5"),
+    ("bench_bundle", "--rounds", "5"),
+    ("bench_binary_reader", "--rounds", "3"),
+    ("bench_ascii_reader", "--rounds", "3"),
+    ("mii", "--rounds", "3"),
+    ("deck_and_seakeeping", "--rounds", "3"),
+    ("biomech", "--rounds", "3"),
+    ("static_capture", "--rounds", "3"),
+    ("report", "--rounds", "3"),
+    ("sync_accuracy", "--rounds", "3"),
+    ("bench_campaign", "--rounds", "3"),
+    ("bench_video", "--rounds", "3", "--durations", "30", "90"),
+    ("bench_end_to_end", "--rounds", "3", "--duration", "30"),
+)
+
+
+def bench(rest: list[str]) -> int:
+    """One benchmark (``NAME [ARGS]``), or ``all`` of them and then the README's performance table."""
+    if not rest:
+        print("usage: python3 dev.py bench NAME [ARGS] | all", file=sys.stderr)
+        return 2
+    py = setup("test,bench", BENCH_VENV)
+    if rest[0] != "all":
+        return run([str(py), str(ROOT / "bench" / f"{rest[0]}.py"), *rest[1:]])
+    t_all = time.perf_counter()
+    spent = []
+    for name, *args in BENCH_ALL:
+        t0 = time.perf_counter()
+        print(f"== bench {name} {' '.join(args)}", flush=True)
+        if run([str(py), str(ROOT / "bench" / f"{name}.py"), *args]) != 0:
+            print(f"error: bench {name} failed", file=sys.stderr)
+            return 1
+        spent.append((name, time.perf_counter() - t0))
+    print("\ntime per benchmark: " + ", ".join(f"{n} {s:.0f} s" for n, s in spent))
+    print(f"all benchmarks: {time.perf_counter() - t_all:.0f} s")
+    return run([str(py), str(ROOT / "bench" / "readme_table.py")])
+
+
 def main(argv: list[str]) -> int:
     if not argv or argv[0] not in {"demo", "test", "bench"}:
         print(__doc__)
@@ -102,11 +144,7 @@ def main(argv: list[str]) -> int:
         return run([str(BIN / "trialproc"), "process", str(SAMPLE), *rest])
     if what == "test":
         return test(rest)
-    if not rest:
-        print("usage: python3 dev.py bench NAME [ARGS]", file=sys.stderr)
-        return 2
-    py = setup("test,bench", BENCH_VENV)
-    return run([str(py), str(ROOT / "bench" / f"{rest[0]}.py"), *rest[1:]])
+    return bench(rest)
 
 
 if __name__ == "__main__":

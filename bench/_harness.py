@@ -8,9 +8,12 @@ run records wall time, CPU time and peak resident memory:
 - an in-process case is a function (:func:`call`): CPU is the process time of
   this process, peak RSS the process' high-water mark (which only grows, so it is
   read as "at most");
-- a whole-process case is a command (:func:`command`): CPU is the child's user +
-  system time and peak RSS the child's own high-water mark, both from ``wait4``;
-  process start is inside the measurement, so compare a command with a command.
+- a whole-process case is a command (:func:`command`), or several commands run
+  one after another or all at once (:func:`commands`): CPU is the children's user +
+  system time and peak RSS the largest child's own high-water mark, both from
+  ``wait4``; process start is inside the measurement, so compare a command with
+  a command. A ``parse`` function may read figures from the commands' output
+  (a stage's time, say); they are kept per run beside the timings.
 
 :class:`Report` prints the table (min / median / max per case, ratios against a
 named reference, of minima and of medians) and writes the same numbers as JSON
@@ -21,6 +24,7 @@ performance table is made from (``bench/readme_table.py``).
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import dataclasses
 import datetime as dt
@@ -31,13 +35,15 @@ import resource
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
-__all__ = ["Run", "Case", "call", "command", "alternate", "Stats", "Report", "machine", "RESULTS"]
+__all__ = ["Run", "Case", "call", "command", "commands", "alternate", "Stats", "Report", "machine", "options",
+           "fmt_ratio", "fmt_ratios", "fmt_s", "pinned", "RESULTS"]
 
 RESULTS = Path(__file__).resolve().parent / "results"
 
@@ -49,6 +55,8 @@ class Run:
     wall_s: float
     cpu_s: float
     peak_rss_mb: float
+    #: figures a command's ``parse`` read from its output, by name
+    extra: Mapping[str, float] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -64,12 +72,20 @@ def _maxrss_mb(ru: resource.struct_rusage) -> float:
     return ru.ru_maxrss / (1024.0 * 1024.0 if sys.platform == "darwin" else 1024.0)
 
 
-def call(name: str, fn: Callable[[], Any]) -> Case:
-    """An in-process case: ``fn()`` timed with ``perf_counter`` and ``process_time``."""
+def call(name: str, fn: Callable[..., Any], *, setup: Callable[[], Any] | None = None) -> Case:
+    """An in-process case: ``fn()`` timed with ``perf_counter`` and ``process_time``.
+
+    With ``setup``, every run first calls ``setup()`` untimed and times ``fn(<its result>)``
+    (inputs a peer needs built anew each time, such as a reconstruction it adjusts in place).
+    """
 
     def run() -> Run:
+        arg = setup() if setup is not None else None
         c0, t0 = time.process_time(), time.perf_counter()
-        fn()
+        if setup is not None:
+            fn(arg)
+        else:
+            fn()
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         return Run(wall, cpu, _maxrss_mb(resource.getrusage(resource.RUSAGE_SELF)))
 
@@ -77,23 +93,77 @@ def call(name: str, fn: Callable[[], Any]) -> Case:
 
 
 def command(name: str, argv: Sequence[str], *, env: Mapping[str, str] | None = None,
-            cwd: str | Path | None = None) -> Case:
-    """A whole-process case: ``argv`` run to completion (output discarded), timed by ``wait4``."""
+            cwd: str | Path | None = None, parse: Callable[[str], Mapping[str, float]] | None = None) -> Case:
+    """A whole-process case: ``argv`` run to completion, timed by ``wait4``; ``parse(stdout)`` gives extras."""
+    return commands(name, [argv], env=env, cwd=cwd, parse=parse)
+
+
+@dataclass
+class _Child:
+    """A started command, its output going to temporary files (not pipes: nothing can block)."""
+
+    argv: Sequence[str]
+    proc: subprocess.Popen[bytes]
+    out: IO[bytes]
+    err: IO[bytes]
+
+
+def _start(argv: Sequence[str], env: Mapping[str, str] | None, cwd: str | Path | None,
+           files: contextlib.ExitStack) -> _Child:
+    full_env = None if env is None else {**os.environ, **env}
+    # closed by ``files`` (an ExitStack, which ruff does not follow)
+    out = files.enter_context(tempfile.TemporaryFile())  # noqa: SIM115
+    err = files.enter_context(tempfile.TemporaryFile())  # noqa: SIM115
+    return _Child(argv, subprocess.Popen(list(argv), env=full_env, cwd=cwd, stdout=out, stderr=err), out, err)
+
+
+def _reap(name: str, child: _Child) -> tuple[float, float, str]:
+    """Wait for the child (``wait4``, which keeps its rusage): its CPU seconds, peak RSS (MB) and stdout."""
+    _, status, ru = os.wait4(child.proc.pid, 0)
+    child.proc.returncode = os.waitstatus_to_exitcode(status)
+    child.out.seek(0)
+    child.err.seek(0)
+    if child.proc.returncode != 0:
+        err = child.err.read().decode(errors="replace")
+        raise RuntimeError(f"{name}: {' '.join(child.argv)} exited {child.proc.returncode}: "
+                           f"{err[-2000:]}")
+    return ru.ru_utime + ru.ru_stime, _maxrss_mb(ru), child.out.read().decode(errors="replace")
+
+
+def commands(name: str, argvs: Sequence[Sequence[str]], *, concurrent: bool = False,
+             env: Mapping[str, str] | None = None, cwd: str | Path | None = None,
+             parse: Callable[[str], Mapping[str, float]] | None = None,
+             labels: Sequence[str] | None = None) -> Case:
+    """Several processes as one case, one after another or (``concurrent``) all started at once.
+
+    Wall time runs from the first start to the last end; CPU is summed over the
+    processes, peak RSS is the largest single process' (the memory one of them
+    needs). ``parse`` gets their standard outputs joined. With ``labels`` (one per
+    command, one after another only), each process' wall time is added up under
+    its label in the run's extras (``"<label> wall_s"``).
+    """
+    if labels is not None and (concurrent or len(labels) != len(argvs)):
+        raise ValueError("labels: one per command, and only for commands run one after another")
 
     def run() -> Run:
-        full_env = None if env is None else {**os.environ, **env}
-        t0 = time.perf_counter()
-        proc = subprocess.Popen(list(argv), env=full_env, cwd=cwd, stdout=subprocess.DEVNULL,
-                                stderr=subprocess.PIPE)
-        assert proc.stderr is not None
-        err = proc.stderr.read()
-        _, status, ru = os.wait4(proc.pid, 0)
-        wall = time.perf_counter() - t0
-        proc.returncode = os.waitstatus_to_exitcode(status)
-        if proc.returncode != 0:
-            raise RuntimeError(f"{name}: {' '.join(argv)} exited {proc.returncode}: "
-                               f"{err.decode(errors='replace')[-2000:]}")
-        return Run(wall, ru.ru_utime + ru.ru_stime, _maxrss_mb(ru))
+        extra: dict[str, float] = {}
+        with contextlib.ExitStack() as files:
+            t0 = time.perf_counter()
+            if concurrent:
+                children = [_start(a, env, cwd, files) for a in argvs]
+                done = [_reap(name, c) for c in children]
+            else:
+                done = []
+                for k, a in enumerate(argvs):
+                    t1 = time.perf_counter()
+                    done.append(_reap(name, _start(a, env, cwd, files)))
+                    if labels is not None:
+                        key = f"{labels[k]} wall_s"
+                        extra[key] = extra.get(key, 0.0) + time.perf_counter() - t1
+            wall = time.perf_counter() - t0
+        if parse:
+            extra.update(parse("".join(d[2] for d in done)))
+        return Run(wall, sum(d[0] for d in done), max(d[1] for d in done), extra)
 
     return Case(name, run)
 
@@ -165,7 +235,11 @@ class Report:
     extra: dict[str, Any] = field(default_factory=dict)
 
     def add_runs(self, runs: Mapping[str, Sequence[Run]], *, group: str = "") -> None:
-        """Record the runs of :func:`alternate` (optionally under a group label, e.g. an input size)."""
+        """Record the runs of :func:`alternate` (optionally under a group label, e.g. an input size).
+
+        Per case: the number of runs, min / median / max of wall, CPU and peak RSS, every wall
+        time in run order, and min / median / max of each ``extra`` figure the runs carry.
+        """
         for name, rs in runs.items():
             key = f"{group}: {name}" if group else name
             self.cases[key] = {
@@ -173,7 +247,16 @@ class Report:
                 "wall_s": dataclasses.asdict(Stats.of([r.wall_s for r in rs])),
                 "cpu_s": dataclasses.asdict(Stats.of([r.cpu_s for r in rs])),
                 "peak_rss_mb": dataclasses.asdict(Stats.of([r.peak_rss_mb for r in rs])),
+                "wall_s_each": [round(r.wall_s, 6) for r in rs],
             }
+            names = sorted({k for r in rs for k in r.extra})
+            if names:
+                self.cases[key]["extra"] = {
+                    k: dataclasses.asdict(Stats.of([r.extra[k] for r in rs if k in r.extra])) for k in names}
+
+    def stats(self, case: str, what: str = "wall_s") -> Stats:
+        """The min / median / max of ``what`` (``wall_s``, ``cpu_s``, ``peak_rss_mb``) of a recorded case."""
+        return Stats(**self.cases[case][what])
 
     def ratio(self, case: str, reference: str, what: str = "wall_s") -> tuple[float, float]:
         """``case / reference`` of minima and of medians."""
@@ -224,4 +307,45 @@ def fmt_ratio(r: tuple[float, float], *, unit: str = "x") -> str:
     return f"{r[0]:.2f} / {r[1]:.2f} {unit}"
 
 
-__all__ += ["fmt_ratio"]
+def fmt_s(st: Stats, *, scale: float = 1.0, unit: str = "s", digits: int = 2) -> str:
+    """``"0.98 / 1.02 s"``: minimum, then median (times ``scale``)."""
+    return f"{st.min * scale:.{digits}f} / {st.median * scale:.{digits}f} {unit}"
+
+
+def fmt_ratios(rep: Report, case: str, reference: str, *, unit: str = "x") -> str:
+    """``"1.09 / 1.12 x wall, 1.02 / 1.03 x CPU"``: :meth:`Report.ratio` of wall and of CPU time."""
+    wall, cpu = rep.ratio(case, reference), rep.ratio(case, reference, "cpu_s")
+    return f"{fmt_ratio(wall, unit=unit)} wall, {fmt_ratio(cpu, unit=unit)} CPU"
+
+
+@contextlib.contextmanager
+def pinned(n_cores: int) -> Iterator[None]:
+    """Every thread of this process (and the threads it starts) on the first ``n_cores`` cores, then back.
+
+    Linux only (``sched_setaffinity`` per thread, listed in ``/proc/self/task``); elsewhere it does nothing.
+    """
+    tasks = Path("/proc/self/task")
+    if not hasattr(os, "sched_setaffinity") or not tasks.exists():
+        yield
+        return
+    before = os.sched_getaffinity(0)
+    want = set(sorted(before)[:n_cores])
+
+    def pin(cpus: set[int]) -> None:
+        for t in tasks.iterdir():
+            with contextlib.suppress(OSError):
+                os.sched_setaffinity(int(t.name), cpus)
+
+    pin(want)
+    try:
+        yield
+    finally:
+        pin(before)
+
+
+def options(doc: str | None, *, rounds: int = 3, warmup: int = 1) -> argparse.ArgumentParser:
+    """The command line every benchmark shares (``--rounds``, ``--warmup``); add its own options to it."""
+    ap = argparse.ArgumentParser(description=(doc or "").strip().splitlines()[0] if doc else None)
+    ap.add_argument("--rounds", type=int, default=rounds, help=f"alternated rounds (default {rounds})")
+    ap.add_argument("--warmup", type=int, default=warmup, help=f"untimed runs of every case first (default {warmup})")
+    return ap

@@ -1,24 +1,36 @@
-"""Speed of the Xsens ASCII reader against a plain ``pandas.read_csv`` of the same file.
+"""Speed of the Xsens ASCII reader against ``pandas.read_csv`` of the same file, on one core and on two.
 
 Writes one hour of 100 Hz MTi-G data (360000 rows: PacketCounter, SampleTimeFine,
 UTC, StatusWord, Acc, Gyr, Mag, Quat, Euler, Latitude/Longitude/Altitude,
 Vel, Temperature, Pressure) with :func:`write_xsens_ascii` into a temporary
-folder, reads it back with :func:`read_xsens_ascii` and with
-``pandas.read_csv`` (C engine, no unit conversion, no damage checks), and
-prints MB/s and rows/s for each plus their ratio (best of ``--repeat`` runs).
+folder and reads it back with :func:`read_xsens_ascii` (header, damage checks,
+column mapping, SI units, time base) and with ``pandas.read_csv`` (no checks,
+no units): the same columns, every one as float64, the header lines skipped.
 
-Run: ``.venv/bin/python bench/bench_ascii_reader.py [--rows 360000] [--repeat 3]``
+Threads: pandas' default C engine parses on one thread, so it is the same on
+one core and on two; its ``engine="pyarrow"`` parses blocks on pyarrow's thread
+pool (as many threads as cores). trialproc's reader parses with pandas' C
+engine (pandas >= 3) after a whole-buffer scan in numpy. Every case runs
+pinned to one core (all threads of the process, ``sched_setaffinity``) and
+again on both, alternated with the others; CPU time is the process' (all
+threads), so a reader that uses both cores shows CPU above wall.
+
+``--profile`` prints where trialproc's reader spends its time (cProfile).
+
+Run: ``python3 dev.py bench bench_ascii_reader`` (``--rows 360000 --rounds 3``).
 """
 
 from __future__ import annotations
 
-import argparse
+import cProfile
 import logging
+import pstats
 import tempfile
-import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
+import _harness as h
 import numpy as np
 import pandas as pd
 
@@ -60,45 +72,70 @@ def make_log(n: int, rate: float = 100.0) -> XsensLog:
     return XsensLog(Path("bench.txt"), "synthetic", {"00B42D4B": s}, {"rate_hz": rate, "global_frame": "ENU"})
 
 
-def best_of(repeat: int, fn: Callable[[], object]) -> tuple[float, float]:
-    """Best wall-clock and best CPU time (s) of ``repeat`` calls; CPU time is steadier on a busy machine."""
-    wall, cpu = [], []
-    for _ in range(repeat):
-        w0, c0 = time.perf_counter(), time.process_time()
-        fn()
-        wall.append(time.perf_counter() - w0)
-        cpu.append(time.process_time() - c0)
-    return min(wall), min(cpu)
+def on_cores(n: int, fn: Callable[[], Any]) -> Callable[[], Any]:
+    """``fn`` run with this process pinned to ``n`` cores."""
+
+    def run() -> Any:
+        with h.pinned(n):
+            return fn()
+
+    return run
+
+
+def profile(path: Path) -> None:
+    """The reader's top functions by cumulative time."""
+    prof = cProfile.Profile()
+    prof.runcall(read_xsens_ascii, path)
+    pstats.Stats(prof).sort_stats("cumulative").print_stats(18)
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = h.options(__doc__)
     ap.add_argument("--rows", type=int, default=360_000)
-    ap.add_argument("--repeat", type=int, default=3)
-    args = ap.parse_args()
+    ap.add_argument("--profile", action="store_true", help="print where read_xsens_ascii spends its time")
+    a = ap.parse_args()
     logging.disable(logging.WARNING)
-    log = make_log(args.rows)
+    log = make_log(a.rows)
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "MT_bench_00B42D4B.txt"
-        t_write = best_of(1, lambda: write_xsens_ascii(log, path))[0]
+        write_xsens_ascii(log, path)
         size_mb = path.stat().st_size / 1e6
         text = path.read_text()
         n_header = next(i for i, ln in enumerate(text.splitlines()) if not ln.startswith("//"))
+        n_cols = len(text.splitlines()[n_header].split("\t"))
         del text
         got, damage = read_xsens_ascii(path)
-        if len(got.device()) != args.rows or damage.total:
+        if len(got.device()) != a.rows or damage.total:
             raise SystemExit(f"read back {len(got.device())} rows, damage {damage.summary()}")
         pd.testing.assert_frame_equal(got.device().data, log.device().data, check_exact=True)
-        t_ours = best_of(args.repeat, lambda: read_xsens_ascii(path))
-        t_pandas = best_of(args.repeat, lambda: pd.read_csv(path, sep="\t", skiprows=n_header))
-    rows = args.rows
-    print(f"file: {rows} rows x {len(log.device().data.columns) + 6} columns, {size_mb:.1f} MB "
-          f"(written in {t_write:.2f} s, {size_mb / t_write:.0f} MB/s); round trip exact")
-    print(f"{'reader':<28}{'wall s':>8}{'MB/s':>8}{'rows/s':>12}{'cpu s':>8}{'MB/cpu-s':>10}")
-    for name, (wall, cpu) in (("read_xsens_ascii", t_ours), ("pandas.read_csv (C engine)", t_pandas)):
-        print(f"{name:<28}{wall:>8.3f}{size_mb / wall:>8.1f}{rows / wall:>12.0f}{cpu:>8.3f}{size_mb / cpu:>10.1f}")
-    print(f"speed ratio read_xsens_ascii / pandas.read_csv: wall {t_pandas[0] / t_ours[0]:.2f}, "
-          f"cpu {t_pandas[1] / t_ours[1]:.2f}")
+        kw: dict[str, Any] = {"sep": "\t", "skiprows": n_header, "dtype": np.float64}
+        if a.profile:
+            profile(path)
+        cases = []
+        for n in (1, 2):
+            tag = f"{n} core{'s' if n > 1 else ''}"
+            cases += [h.call(f"trialproc read_xsens_ascii, {tag}", on_cores(n, lambda: read_xsens_ascii(path))),
+                      h.call(f"pandas.read_csv (C engine), {tag}", on_cores(n, lambda: pd.read_csv(path, **kw))),
+                      h.call(f"pandas.read_csv (pyarrow engine), {tag}",
+                             on_cores(n, lambda: pd.read_csv(path, engine="pyarrow", **kw)))]
+        rep = h.Report("bench_ascii_reader", f"Xsens ASCII reader, {a.rows} rows x {n_cols} columns, {size_mb:.0f} MB, "
+                                             f"pandas {pd.__version__}")
+        rep.add_runs(h.alternate(cases, rounds=a.rounds, warmup=a.warmup))
+    rep.extra.update({"size_mb": size_mb, "rows": a.rows, "columns": n_cols})
+    for n in (1, 2):
+        tag = f"{n} core{'s' if n > 1 else ''}"
+        ours = rep.stats(f"trialproc read_xsens_ascii, {tag}")
+        c_eng = rep.stats(f"pandas.read_csv (C engine), {tag}")
+        arrow = rep.stats(f"pandas.read_csv (pyarrow engine), {tag}")
+        best = min((f"pandas.read_csv (C engine), {tag}", c_eng), (f"pandas.read_csv (pyarrow engine), {tag}", arrow),
+                   key=lambda kv: kv[1].median)
+        rep.row(f"ASCII reader, {a.rows / 6000:g} min at 100 Hz ({size_mb:.0f} MB), {tag}",
+                f"{size_mb / ours.median:.0f} MB/s ({h.fmt_s(ours)})",
+                f"`pandas.read_csv` C engine {h.fmt_s(c_eng)}, pyarrow engine {h.fmt_s(arrow)} (same columns, float64)",
+                h.fmt_ratio(rep.ratio(f"trialproc read_xsens_ascii, {tag}", best[0]),
+                            unit=f"x the faster ({best[0].split('(')[1].split(')')[0]})"),
+                "python3 dev.py bench bench_ascii_reader")
+    rep.finish()
 
 
 if __name__ == "__main__":

@@ -1,43 +1,47 @@
-"""End to end on one full-size trial against the decode-only time of its videos.
+"""End to end on one full-size trial against ffmpeg decoding every media file the trial reads.
 
-A synthetic trial of 90 s with three 1920x1080 50i H.264 cameras is written
-once with trialproc.synth into bench/_work/e2e_<duration>s/ (reused on later
-runs). Then, in the same run:
+A synthetic trial with three 1920x1080 50i H.264 cameras (``--duration`` s, 30
+or 90) is written once with trialproc.synth into bench/_work/e2e_<duration>s/
+(reused on later runs). Then, alternated:
 
-* reference: ffmpeg (imageio_ffmpeg.get_ffmpeg_exe()) decoding the three
-  camera files to nothing, ``ffmpeg -threads 1 -i f -f null -``, one after the
-  other and the three at once;
-* trialproc process, every stage forced, with the per-camera pieces of the
-  video stage one after the other in this process (``serial_map``) and in
-  three processes (``ProcessMap(3)``), with the time of each stage.
+* ffmpeg decode only, ``ffmpeg -threads 1 -i f -f null -``, of every media file
+  the trial reads (the three camera videos, the chessboard clips of the
+  calibration, the static-capture clips), one process per file, one after
+  another; each file's time is kept, so the camera files alone are the
+  reference of the LED stage;
+* ``trialproc process TRIAL --force --jobs 1`` (every stage, the cameras one
+  after another in the one process), as a command: process start on both
+  sides; the time of each stage read from its report.
 
-Run: ``.venv/bin/python bench/bench_end_to_end.py`` (``--duration 30`` for a shorter trial).
+``--jobs 3`` adds ``trialproc process --jobs 3`` (the cameras in three
+processes) against ffmpeg decoding the three camera files at once.
+
+Run: ``python3 dev.py bench bench_end_to_end`` (``--duration 90 --rounds 3``).
 """
 
 from __future__ import annotations
 
-import argparse
 import json
-import os
+import re
 import shutil
-import subprocess
 import sys
 import time
+from collections.abc import Mapping
 from pathlib import Path
+
+import _harness as h
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from trialproc.manifest import load_manifest  # noqa: E402
-from trialproc.runner.campaign import ProcessMap  # noqa: E402
-from trialproc.runner.core import run_pipeline, serial_map  # noqa: E402
-from trialproc.runner.pipeline import load_pipeline  # noqa: E402
-
 WORK = ROOT / "bench" / "_work"
+MEDIA = {".avi", ".mts", ".m2ts", ".mp4", ".mov", ".mkv"}
+#: the stages a long trial should hardly notice beside the LED stage (issue goal: under 15 % of it together)
+FIXED = ("static_com", "interior", "report")
 
 
 def prepare(duration: float) -> Path:
-    """Write the full-size trial once (several minutes: rendering and encoding 3 x 1080i)."""
+    """Write the full-size trial once (minutes: rendering and encoding 3 x 1080i)."""
     from trialproc.synth.scene import SynthConfig
     from trialproc.synth.trial import generate_trial
     from trialproc.synth.write import write_trial
@@ -54,73 +58,71 @@ def prepare(duration: float) -> Path:
     return out
 
 
-def ffmpeg_decode(files: list[Path], *, parallel: bool) -> float:
-    """Wall time of ffmpeg decoding ``files`` to nothing (one thread each)."""
-    import imageio_ffmpeg
+def media_files(trial: Path) -> tuple[list[Path], list[Path]]:
+    """The camera videos (from the manifest) and every other media file in the trial folder."""
+    from trialproc.manifest import load_manifest
 
-    exe = imageio_ffmpeg.get_ffmpeg_exe()
-    cmds = [[exe, "-v", "error", "-threads", "1", "-i", str(f), "-f", "null", "-"] for f in files]
-    t0 = time.perf_counter()
-    if parallel:
-        procs = [subprocess.Popen(c) for c in cmds]
-        codes = [p.wait() for p in procs]
-    else:
-        codes = [subprocess.run(c, check=False).returncode for c in cmds]
-    if any(codes):
-        raise SystemExit(f"ffmpeg failed: {codes}")
-    return time.perf_counter() - t0
+    cams = [Path(c.file).resolve() for c in load_manifest(trial).cameras]
+    others = sorted(p.resolve() for p in trial.rglob("*") if p.suffix.lower() in MEDIA
+                    and not {"out", "truth"} & set(p.relative_to(trial).parts) and p.resolve() not in cams)
+    return cams, others
 
 
-def process(trial: Path, map_fn: object) -> tuple[float, dict[str, float], str]:
-    """Every stage forced; wall time, time per stage (from the runner's announcements), the error if one failed."""
-    from trialproc.errors import TrialprocError
-
-    m = load_manifest(trial)
-    pipe = load_pipeline(m.trial.pipeline)
-    marks: list[tuple[str, float]] = []
-    t0 = time.perf_counter()
-    error = ""
-    try:
-        run_pipeline(m, pipe, force=True, map_fn=map_fn,  # type: ignore[arg-type]
-                     announce=lambda s: marks.append((s.split()[1], time.perf_counter())))
-    except TrialprocError as err:
-        error = str(err).split(";")[0]
-    end = time.perf_counter()
-    stages = {name: (marks[k + 1][1] if k + 1 < len(marks) else end) - t for k, (name, t) in enumerate(marks)}
-    return end - t0, stages, error
+def stage_times(stdout: str) -> Mapping[str, float]:
+    """``{stage: seconds}`` from the run report ``trialproc process`` prints."""
+    return {m[1]: float(m[2]) for m in re.finditer(r"^\s+(\w+)\s+ran\s+([\d.]+) s", stdout, re.M)}
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--duration", type=float, default=90.0)
+    from trialproc.io.video import ffmpeg_exe
+
+    ap = h.options(__doc__, warmup=0)
+    ap.add_argument("--duration", type=float, default=30.0)
+    ap.add_argument("--jobs", type=int, default=1, help="also run trialproc with the cameras in N processes (> 1)")
     a = ap.parse_args()
     trial = prepare(a.duration)
-    m = load_manifest(trial)
-    videos = [c.file for c in m.cameras]
-    load0 = os.getloadavg()[0]
-    dec_seq = ffmpeg_decode(videos, parallel=False)
-    dec_par = ffmpeg_decode(videos, parallel=True)
-    runs = {}
-    for label, fn in (("cameras one after the other", serial_map), ("cameras in 3 processes", ProcessMap(3))):
-        runs[label] = process(trial, fn)
-    load1 = os.getloadavg()[0]
-    n_fields = 2 * int(round(a.duration * 25))
-    print(f"\none trial: {a.duration:g} s, three 1920x1080 50i H.264 cameras ({n_fields} fields each); "
-          f"{os.cpu_count()} cores; load average {load0:.1f} at start, {load1:.1f} at end")
-    print(f"{'what':<48}{'wall s':>9}{'vs decode-only':>16}")
-    print(f"{'ffmpeg decode only, files one after the other':<48}{dec_seq:>9.1f}{1.0:>15.2f}x")
-    print(f"{'ffmpeg decode only, three files at once':<48}{dec_par:>9.1f}{dec_par / dec_seq:>15.2f}x")
-    for label, (wall, _stages, _err) in runs.items():
-        print(f"{'trialproc process, ' + label:<48}{wall:>9.1f}{wall / dec_seq:>15.2f}x")
-    (w_s, st_s, err_s), (w_p, st_p, err_p) = runs.values()
-    print("\nstage times [s] (cameras one after the other / in 3 processes):")
-    for name in st_s:
-        print(f"  {name:<14}{st_s[name]:>8.1f}{st_p.get(name, float('nan')):>8.1f}")
-    for e in dict.fromkeys(x for x in (err_s, err_p) if x):
-        print(f"  stopped: {e} (the times above end there)")
-    vs = st_s.get("video_leds", float("nan")) / st_p.get("video_leds", float("nan"))
-    print(f"\ngain of parallel cameras: whole run {w_s / w_p:.2f}x, video stage {vs:.2f}x; video stage against "
-          f"ffmpeg decode-only (files one after the other): {st_p.get('video_leds', float('nan')) / dec_seq:.2f}x")
+    cams, others = media_files(trial)
+    for p in (*cams, *others):
+        p.read_bytes()  # in the page cache for every case alike
+    ff = [str(ffmpeg_exe()), "-hide_banner", "-loglevel", "error", "-threads", "1", "-i"]
+    tp = [sys.executable, "-m", "trialproc", "process", str(trial), "--force"]
+    cases = [h.commands("ffmpeg decode-only of every media file, one after another",
+                        [[*ff, str(p), "-f", "null", "-"] for p in (*cams, *others)],
+                        labels=["cameras"] * len(cams) + ["other media"] * len(others)),
+             h.command("trialproc process --jobs 1", [*tp, "--jobs", "1"], parse=stage_times)]
+    if a.jobs > 1:
+        cases += [h.commands("ffmpeg decode-only of the cameras, at once", [[*ff, str(p), "-f", "null", "-"]
+                                                                            for p in cams], concurrent=True),
+                  h.command(f"trialproc process --jobs {a.jobs}", [*tp, "--jobs", str(a.jobs)], parse=stage_times)]
+    rep = h.Report(f"bench_end_to_end_{a.duration:g}s",
+                   f"one {a.duration:g} s trial, three 1920x1080 50i H.264 cameras, {len(others)} more media files")
+    rep.add_runs(h.alternate(cases, rounds=a.rounds, warmup=a.warmup))
+    rep.extra["media"] = {"cameras": [p.name for p in cams], "other": [str(p.relative_to(trial.resolve()))
+                                                                       for p in others]}
+    _rows(rep, a.duration)
+    rep.finish()
+
+
+def _rows(rep: h.Report, duration: float) -> None:
+    ref, ours = "ffmpeg decode-only of every media file, one after another", "trialproc process --jobs 1"
+    st, sf = rep.stats(ours), rep.stats(ref)
+    stages = rep.cases[ours].get("extra", {})
+    ff_cams = rep.cases[ref]["extra"]["cameras wall_s"]
+    fixed = sum(stages[s]["median"] for s in FIXED if s in stages)
+    led = stages.get("video_leds", {"min": float("nan"), "median": float("nan")})
+    top = sorted(((v["median"], k) for k, v in stages.items()), reverse=True)[:5]
+    rep.extra["fixed_cost_share_of_led_stage"] = fixed / led["median"]
+    rep.row(f"end to end, one {duration:g} s trial (three 1920x1080 50i H.264 cameras), every stage",
+            f"{h.fmt_s(st, digits=1)}; stage medians " + ", ".join(f"`{k}` {v:.1f} s" for v, k in top),
+            f"ffmpeg decode-only of all {len(rep.extra['media']['cameras']) + len(rep.extra['media']['other'])} "
+            f"media files, one after another {h.fmt_s(sf, digits=1)}",
+            h.fmt_ratios(rep, ours, ref), f"python3 dev.py bench bench_end_to_end --duration {duration:g}")
+    rep.row(f"LED stage inside that run ({duration:g} s), cameras one after another; fixed costs",
+            f"`video_leds` {led['min']:.1f} / {led['median']:.1f} s; `static_com` + `interior` + `report` "
+            f"{fixed:.1f} s = {100 * fixed / led['median']:.0f} % of it",
+            f"ffmpeg decode-only of the three camera files {ff_cams['min']:.1f} / {ff_cams['median']:.1f} s",
+            f"{led['min'] / ff_cams['min']:.2f} / {led['median'] / ff_cams['median']:.2f} x wall",
+            f"python3 dev.py bench bench_end_to_end --duration {duration:g}")
 
 
 if __name__ == "__main__":

@@ -1,54 +1,50 @@
-"""Video benchmark: LED measurement on fields + sync against ffmpeg's decode-only time.
+"""The LED stage against ffmpeg's decode-only time, process for process, one camera after another and three at once.
 
-Three 1920x1080 50i H.264 cameras of 90 s are rendered with
+Three 1920x1080 50i H.264 cameras of 30 s and of 90 s are rendered with
 trialproc.synth.render (an LED moving, switched on/off twice, each camera on
 its own clock) and encoded once into bench/_work/ (reused on later runs).
-Then, in the same run:
+Then, alternated (A B C D, B C D A, ...):
 
-* ffmpeg decode only: ``ffmpeg -threads N -i f -f null -`` per file, one after
-  the other and the three at once (the reference);
-* trialproc decode only: iter_fields(threads=N) over every field, nothing else;
-* trialproc end to end: iter_fields -> track_leds (ROI around the predicted
-  position while tracking) in one process per camera, then sync_cameras;
-  wall time, fields/s, peak RSS per camera process (30 s and 90 s: memory
-  must not grow with the video's length), offset errors against the truth;
-* deinterlacing quality (PSNR against the progressive truth, 640x360 moving
-  textured content) and speed: trialproc linear / ELA / motion-adaptive
-  against ffmpeg's yadif and bwdif on the same raw input.
+* ffmpeg decode only: ``ffmpeg -threads 1 -i f -f null -``, one process per file;
+* trialproc: ``bench/_led_camera.py``, one process per camera running the
+  ``video_leds`` stage's task (:func:`trialproc.runner.stages.video_leds.track_camera`:
+  decode with one thread, track the LED, write the LED stream);
 
-Both sides get the same decoder thread count N (``--threads``, default 1: one
-process per camera is the pipeline's parallelism). Every row gives the wall
-time and the CPU time (user + system of every process and thread involved,
-process start included); on a machine shared with other jobs the wall time
-follows the load, while the CPU time is the work done, so both ratios are
-printed.
+each the three cameras one after another and the three at once. Process start
+is inside both (a command against a command); wall time runs from the first
+start to the last end, CPU is the processes' user + system time, and the peak
+RSS is the largest camera process' own (``wait4``): it must not grow with the
+video's length. ``--decode-only`` adds the same process iterating the fields
+only (the decoding floor of trialproc's reader). After the timing, the tracks
+of the last run are synced (``sync_cameras``) and the offsets compared with the
+truth, and deinterlacing quality and speed are measured against ffmpeg's yadif
+and bwdif on the same raw input.
 
-Run: ``.venv/bin/python bench/bench_video.py`` (``--quick`` for 20-s videos).
+Run: ``python3 dev.py bench bench_video`` (``--durations 30 90 --rounds 3``).
 """
 
 from __future__ import annotations
 
-import argparse
-import resource
 import subprocess
 import sys
-import time
 from concurrent.futures import ProcessPoolExecutor
-from itertools import islice
 from multiprocessing import get_context
 from pathlib import Path
+from typing import Any
 
+import _harness as h
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from trialproc.io.video import ffmpeg_exe, iter_fields, write_video_h264  # noqa: E402
+from trialproc.io.video import ffmpeg_exe, write_video_h264  # noqa: E402
 from trialproc.synth.render import Background, Blob, FieldRenderer, FieldScene, lit_fraction, render_video  # noqa: E402
 
 WORK = ROOT / "bench" / "_work"
 H, W = 1080, 1920
 CAMS = {"cam1": (0.0, 1.0, "tff"), "cam2": (0.2371, 1 + 40e-6, "tff"), "cam3": (-0.1313, 1 - 25e-6, "bff")}
+WORKER = Path(__file__).resolve().parent / "_led_camera.py"
 
 
 def led_on(duration: float) -> list[tuple[float, float]]:
@@ -85,168 +81,87 @@ def make_video(args: tuple[str, float]) -> str:
     return str(path)
 
 
-THREADS = 1  # decoder threads, the same for ffmpeg and trialproc (set by --threads)
+def ffmpeg_cmd(path: str) -> list[str]:
+    return [str(ffmpeg_exe()), "-hide_banner", "-loglevel", "error", "-threads", "1", "-i", path, "-f", "null", "-"]
 
 
-def cpu_s(who: int = resource.RUSAGE_SELF) -> float:
-    """User + system CPU seconds of this process (all threads) or of its waited-for children."""
-    r = resource.getrusage(who)
-    return r.ru_utime + r.ru_stime
+def out_dir(duration: float, layout: str) -> Path:
+    return WORK / "video_out" / f"{duration:g}s" / layout.replace(" ", "_")
 
 
-def decode_only(path: str, n_fields: int | None = None) -> tuple[float, float, int]:
-    c0, t0 = cpu_s(), time.perf_counter()
-    n = sum(1 for _ in islice(iter_fields(path, field_order="auto", threads=THREADS), n_fields))
-    return time.perf_counter() - t0, cpu_s() - c0, n
+def led_cmd(cam: str, path: str, out: Path, *extra: str) -> list[str]:
+    return [sys.executable, str(WORKER), cam, path, str(out), *extra]
 
 
-def measure(args: tuple[str, str, int | None, int]) -> dict[str, object]:
-    from trialproc.video.led import track_leds
-
-    cam, path, n_fields, threads = args
-    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    c0, t0 = cpu_s(), time.perf_counter()
-    fields = islice(iter_fields(path, field_order="auto", threads=threads), n_fields)
-    track, dmg = track_leds(fields, coarse_step=(2, 4), search_radius_px=40, source=cam)
-    wall, cpu = time.perf_counter() - t0, cpu_s() - c0
-    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    return {"cam": cam, "wall": wall, "cpu": cpu, "n": len(track), "rss_mb": rss / 1024, "rss0_mb": rss0 / 1024,
-            "track": track, "no_led": dmg.count("no_led")}  # fmt: skip
-
-
-def wall_cpu(r: dict[str, object]) -> tuple[float, float]:
-    return float(r["wall"]), float(r["cpu"])  # type: ignore[arg-type]
-
-
-def ffmpeg_cmd(path: str, n_frames: int | None = None) -> list[str]:
-    head = [] if n_frames is None else ["-frames:v", str(n_frames)]
-    return [str(ffmpeg_exe()), "-hide_banner", "-loglevel", "error", "-threads", str(THREADS), "-i", path,
-            *head, "-f", "null", "-"]  # fmt: skip
-
-
-def ffmpeg_decode(paths: list[str], *, concurrent: bool) -> tuple[float, float]:
-    """Wall and CPU seconds (children's user + system) of ffmpeg decoding the files."""
-    c0, t0 = cpu_s(resource.RUSAGE_CHILDREN), time.perf_counter()
-    if concurrent:
-        procs = [subprocess.Popen(ffmpeg_cmd(p)) for p in paths]
-        for pr in procs:
-            pr.wait()
-    else:
-        for p in paths:
-            subprocess.run(ffmpeg_cmd(p), check=True)
-    return time.perf_counter() - t0, cpu_s(resource.RUSAGE_CHILDREN) - c0
-
-
-def bench_interleaved(duration: float, seconds: float, reps: int) -> None:
-    """Per camera, alternate ffmpeg decode-only, trialproc decode-only and trialproc LED on the first seconds.
-
-    On a shared, loaded machine the load drifts over minutes; alternating the
-    three on the same stretch and keeping each one's best of ``reps`` (wall and
-    CPU separately) makes the ratios fair.
-    """
-    n = int(seconds * 50)
-    best = {k: [0.0, 0.0] for k in ("ffmpeg", "decode", "led")}
-    for cam in CAMS:
-        path = str(WORK / f"{cam}_{int(duration)}s.mts")
-        t: dict[str, list[tuple[float, float]]] = {k: [] for k in best}
-        for _ in range(reps):
-            c0, t0 = cpu_s(resource.RUSAGE_CHILDREN), time.perf_counter()
-            subprocess.run(ffmpeg_cmd(path, n // 2), check=True)
-            t["ffmpeg"].append((time.perf_counter() - t0, cpu_s(resource.RUSAGE_CHILDREN) - c0))
-            t["decode"].append(decode_only(path, n)[:2])
-            t["led"].append(wall_cpu(measure((cam, path, n, THREADS))))
-        for k in best:
-            best[k][0] += min(w for w, _ in t[k])
-            best[k][1] += min(c for _, c in t[k])
-    print(f"\ninterleaved, first {seconds:.0f} s of each camera ({3 * n} fields), best of {reps}, one process, "
-          f"{THREADS} decoder thread(s)")  # fmt: skip
-    print(f"{'pipeline':<50}{'wall s':>8}{'x ffmpeg':>9}{'cpu s':>8}{'x ffmpeg':>9}")
-    rows = [
-        (f"ffmpeg -threads {THREADS} decode-only", "ffmpeg"),
-        ("trialproc decode-only (PyAV luma fields)", "decode"),
-        ("trialproc LED on fields (decode + track)", "led"),
-    ]
-    fw, fc = best["ffmpeg"]
-    for name, key in rows:
-        w, c = best[key]
-        print(f"{name:<50}{w:8.2f}{w / fw:9.2f}{c:8.2f}{c / fc:9.2f}")
-
-
-def pool(n: int) -> ProcessPoolExecutor:
-    return ProcessPoolExecutor(max_workers=n, mp_context=get_context("spawn"), max_tasks_per_child=1)
-
-
-def bench_sync(duration: float, reps: int) -> None:
-    from trialproc.sync.trial import sync_cameras
-
+def videos(durations: list[float]) -> dict[float, dict[str, str]]:
+    """The cameras of every duration, rendered once (two at a time)."""
     WORK.mkdir(parents=True, exist_ok=True)
-    t0 = time.perf_counter()
-    with pool(2) as ex:
-        paths = dict(zip(CAMS, ex.map(make_video, [(c, duration) for c in CAMS]), strict=True))
-    print(f"videos ready in {time.perf_counter() - t0:.1f} s ({', '.join(Path(p).name for p in paths.values())})")
-    plist = list(paths.values())
-    # the load of a shared machine drifts over minutes: alternate the pipelines file by file (one after
-    # another) and run by run (three at once), and keep each one's best of `reps`
-    ff_seq, dec_seq, ours_seq = [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]
-    for c, p in paths.items():
-        for acc, (wall, cpu) in (
-            (ff_seq, ffmpeg_decode([p], concurrent=False)),
-            (dec_seq, decode_only(p)[:2]),
-            (ours_seq, wall_cpu(measure((c, p, None, THREADS)))),
-        ):
-            acc[0] += wall
-            acc[1] += cpu
-    ff_runs: list[tuple[float, float]] = []
-    our_runs: list[tuple[float, float]] = []
-    for _ in range(reps):
-        ff_runs.append(ffmpeg_decode(plist, concurrent=True))
-        c0, t0 = cpu_s() + cpu_s(resource.RUSAGE_CHILDREN), time.perf_counter()
-        with pool(3) as ex:
-            res_par = list(ex.map(measure, [(c, p, None, THREADS) for c, p in paths.items()]))
-        tracks = {r["cam"]: r["track"] for r in res_par}
-        maps = sync_cameras(tracks, reference_camera="cam1")  # type: ignore[arg-type]
-        our_runs.append((time.perf_counter() - t0, cpu_s() + cpu_s(resource.RUSAGE_CHILDREN) - c0))
-    ff_par = (min(w for w, _ in ff_runs), min(c for _, c in ff_runs))
-    ours_par = (min(w for w, _ in our_runs), min(c for _, c in our_runs))
-    n_fields = sum(int(r["n"]) for r in res_par)  # type: ignore[call-overload]
-    with pool(1) as ex:
-        short = list(ex.map(measure, [("cam1", paths["cam1"], int(duration * 50 / 3), THREADS)]))[0]
+    jobs = [(c, d) for d in durations for c in CAMS]
+    with ProcessPoolExecutor(max_workers=2, mp_context=get_context("spawn")) as ex:
+        paths = list(ex.map(make_video, jobs))
+    out: dict[float, dict[str, str]] = {d: {} for d in durations}
+    for (c, d), p in zip(jobs, paths, strict=True):
+        out[d][c] = p
+    return out
 
-    print(f"\n3 cameras x {duration:.0f} s 1920x1080 50i H.264 ({n_fields} fields), 2 cores, "
-          f"{THREADS} decoder thread(s) on both sides; alternated, 3 at once best of {reps}")  # fmt: skip
-    print(f"{'pipeline':<58}{'wall s':>8}{'fields/s':>9}{'x ffmpeg':>9}{'cpu s':>8}{'x ffmpeg':>9}")
-    rows = [
-        ("ffmpeg decode-only, one file after another", ff_seq, ff_seq),
-        ("trialproc decode-only (PyAV luma fields), one after another", dec_seq, ff_seq),
-        ("trialproc LED on fields, one after another", ours_seq, ff_seq),
-        ("ffmpeg decode-only, 3 processes at once", ff_par, ff_par),
-        ("trialproc LED + sync, one process per camera, 3 at once", ours_par, ff_par),
-    ]
-    for name, (wall, cpu), (rw, rc) in rows:
-        print(f"{name:<58}{wall:8.2f}{n_fields / wall:9.0f}{wall / rw:9.2f}{cpu:8.2f}{cpu / rc:9.2f}")
-    print(
-        f"\npeak RSS per camera process: {max(r['rss_mb'] for r in res_par):.0f} MB for {duration:.0f} s, "  # type: ignore[type-var]
-        f"{short['rss_mb']:.0f} MB for {duration / 3:.0f} s (after imports: {short['rss0_mb']:.0f} MB)"
-    )
-    print("\nsync against truth (camera -> cam1 clock, evaluated mid-video):")
-    t0_ref = float(tracks["cam1"].t_device[0])  # type: ignore[attr-defined]
+
+def bench_led(rep: h.Report, duration: float, paths: dict[str, str], a: Any) -> None:
+    """ffmpeg against the LED stage's task, both layouts, alternated."""
+    for p in paths.values():
+        Path(p).read_bytes()  # in the page cache for every case alike
+    cases = []
+    for layout, concurrent in (("one after another", False), ("three at once", True)):
+        out = out_dir(duration, layout)
+        cases += [h.commands(f"ffmpeg -threads 1 -f null, {layout}", [ffmpeg_cmd(p) for p in paths.values()],
+                             concurrent=concurrent),
+                  h.commands(f"trialproc LED stage, {layout}", [led_cmd(c, p, out) for c, p in paths.items()],
+                             concurrent=concurrent)]
+        if a.decode_only:
+            cases.append(h.commands(f"trialproc decode only, {layout}",
+                                    [led_cmd(c, p, out, "--decode-only") for c, p in paths.items()],
+                                    concurrent=concurrent))
+    group = f"3 x {duration:g} s 1080i H.264"
+    rep.add_runs(h.alternate(cases, rounds=a.rounds, warmup=a.warmup), group=group)
+    for layout in ("one after another", "three at once"):
+        ours, ff = f"{group}: trialproc LED stage, {layout}", f"{group}: ffmpeg -threads 1 -f null, {layout}"
+        st, sf = rep.stats(ours), rep.stats(ff)
+        rss = rep.stats(ours, "peak_rss_mb")
+        rep.row(f"LED stage, 3 cameras 1080i H.264 {duration:g} s, {layout}",
+                f"{h.fmt_s(st)}; peak RSS {rss.max:.0f} MB per camera process",
+                f"ffmpeg `-threads 1 -f null` {h.fmt_s(sf)} (process start on both sides)",
+                h.fmt_ratios(rep, ours, ff), "python3 dev.py bench bench_video")
+
+
+def sync_check(rep: h.Report, duration: float) -> None:
+    """The last run's tracks synced, offsets against the truth (mid-video)."""
+    from trialproc.io.streams import read_stream
+    from trialproc.sync.trial import sync_cameras
+    from trialproc.video.led import LedTrack
+
+    out = out_dir(duration, "three at once")
+    tracks = {c: LedTrack.from_stream(read_stream(out / "streams" / f"led_{c}_device.parquet")) for c in CAMS}
+    maps = sync_cameras(tracks, reference_camera="cam1")
+    t0_ref = float(tracks["cam1"].t_device[0])
+    errs = {}
     for cam in ("cam2", "cam3"):
         off, rate, _ = CAMS[cam]
-        t0_cam = float(tracks[cam].t_device[0])  # type: ignore[attr-defined]  # MPEG-TS clocks start at 1.48 s
+        t0_cam = float(tracks[cam].t_device[0])  # MPEG-TS clocks start at 1.48 s
         t = t0_cam + duration / 2
         truth = t0_ref + off + rate * (t - t0_cam)  # cam1's clock is the trial clock here
-        err = float(maps[cam].to_trial(t)) - truth
-        print(f"  {cam}: error {err * 1e3:+.3f} ms (sigma {maps[cam].offset_sigma_s * 1e3:.3f} ms), "
-              f"rate error {(maps[cam].rate - rate) * 1e6:+.2f} ppm, events {len(maps[cam].events)}")  # fmt: skip
-    for r in res_par:
-        print(f"  {r['cam']}: {r['n']} fields, no_led {r['no_led']}")
+        errs[cam] = {"offset_error_ms": 1e3 * (float(maps[cam].to_trial(t)) - truth),
+                     "rate_error_ppm": 1e6 * (maps[cam].rate - rate), "events": len(maps[cam].events)}
+    rep.extra[f"sync {duration:g} s"] = errs
+    rep.row(f"clock sync on the {duration:g} s videos",
+            ", ".join(f"{c} {e['offset_error_ms']:+.2f} ms, {e['rate_error_ppm']:+.1f} ppm" for c, e in errs.items()),
+            "truth of the synthetic videos", "(accuracy)", "python3 dev.py bench bench_video")
 
 
-def bench_deinterlace() -> None:
+def bench_deinterlace(rep: h.Report, a: Any) -> None:
+    """PSNR against the progressive truth and speed: trialproc's three methods, ffmpeg's yadif and bwdif."""
     from trialproc.video.deinterlace import deinterlace_ela, deinterlace_linear, deinterlace_motion, psnr
 
-    h, w, n = 360, 640, 40
-    r = FieldRenderer(h, w, Background(level=60, texture=25, texture_scale_px=1.5, seed=7), noise_sigma=0.0)
+    ht, wd, n = 360, 640, 40
+    r = FieldRenderer(ht, wd, Background(level=60, texture=25, texture_scale_px=1.5, seed=7), noise_sigma=0.0)
 
     def scene(t: float) -> tuple[Blob, ...]:
         return (Blob(80 + 600 * t, 180 + 40 * np.sin(6 * t), 60, 150, vx=600), Blob(400, 60 + 300 * t, 16, 120, vy=300))
@@ -254,63 +169,56 @@ def bench_deinterlace() -> None:
     ts = 0.02 * np.arange(2 * n)
     fields = [r.render_field(scene(t), k % 2) for k, t in enumerate(ts)]
     truth = [r.render_progressive(scene(t)) for t in ts]
-    woven = []
-    for k in range(n):
-        f = np.empty((h, w), np.uint8)
-        f[0::2], f[1::2] = fields[2 * k], fields[2 * k + 1]
-        woven.append(f)
-    out: dict[str, tuple[float, float]] = {}
     inner = range(2, 2 * n - 2)
-    for name in ("linear", "ela", "motion"):
-        t0 = time.perf_counter()
-        res = []
-        for k in inner:
-            if name == "linear":
-                img = deinterlace_linear(fields[k], k % 2)
-            elif name == "ela":
-                img = deinterlace_ela(fields[k], k % 2)
-            else:
-                img = deinterlace_motion(fields[k - 1], fields[k], fields[k + 1], k % 2)
-            res.append(psnr(np.clip(np.rint(img), 0, 255), truth[k]))
-        out[f"trialproc {name}"] = (float(np.mean(res)), len(inner) / (time.perf_counter() - t0))
-    exe = ffmpeg_exe()
-    raw = b"".join(f.tobytes() for f in woven)
-    for filt in ("yadif=mode=send_field:parity=tff:deint=all", "bwdif=mode=send_field:parity=tff:deint=all"):
-        cmd = [exe, "-hide_banner", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "gray", "-s", f"{w}x{h}",
-               "-r", "25", "-i", "-", "-vf", filt, "-f", "rawvideo", "-pix_fmt", "gray", "-"]  # fmt: skip
-        t0 = time.perf_counter()
-        got = subprocess.run(cmd, input=raw, capture_output=True, check=True).stdout
-        el = time.perf_counter() - t0
-        imgs = np.frombuffer(got, np.uint8).reshape(-1, h, w)
-        res = [psnr(imgs[k], truth[k]) for k in inner if k < imgs.shape[0]]
-        out[f"ffmpeg {filt.split('=')[0]}"] = (float(np.mean(res)), imgs.shape[0] / el)
-    print(f"\ndeinterlacing {w}x{h}, moving textured content, PSNR against the progressive truth ({len(inner)} fields)")
-    print(f"{'method':<22}{'PSNR dB':>10}{'fields/s':>10}")
-    for name, (p, fps) in out.items():
-        print(f"{name:<22}{p:10.2f}{fps:10.0f}")
-    print("(ffmpeg's speed includes process start and piping; its filters run in C)")
+    methods = {
+        "linear": lambda: [deinterlace_linear(fields[k], k % 2) for k in inner],
+        "ELA": lambda: [deinterlace_ela(fields[k], k % 2) for k in inner],
+        "motion-adaptive": lambda: [deinterlace_motion(fields[k - 1], fields[k], fields[k + 1], k % 2) for k in inner],
+    }
+    quality = {f"trialproc {m}": float(np.mean([psnr(np.clip(np.rint(img), 0, 255), truth[k])
+                                                for k, img in zip(inner, fn(), strict=True)]))
+               for m, fn in methods.items()}
+    woven = np.empty((n, ht, wd), np.uint8)
+    woven[:, 0::2], woven[:, 1::2] = fields[0::2], fields[1::2]
+    raw = WORK / "deinterlace_640x360_gray.raw"
+    raw.write_bytes(woven.tobytes())
+    cases = [h.call(f"trialproc {m}", fn) for m, fn in methods.items()]
+    for filt in ("yadif", "bwdif"):
+        cmd = [str(ffmpeg_exe()), "-hide_banner", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "gray",
+               "-s", f"{wd}x{ht}", "-r", "25", "-i", str(raw), "-vf", f"{filt}=mode=send_field:parity=tff:deint=all"]
+        got = subprocess.run([*cmd, "-f", "rawvideo", "-pix_fmt", "gray", "-"], capture_output=True, check=True).stdout
+        imgs = np.frombuffer(got, np.uint8).reshape(-1, ht, wd)
+        quality[f"ffmpeg {filt}"] = float(np.mean([psnr(imgs[k], truth[k]) for k in inner if k < imgs.shape[0]]))
+        cases.append(h.command(f"ffmpeg {filt}", [*cmd, "-f", "null", "-"]))
+    rep.add_runs(h.alternate(cases, rounds=a.rounds, warmup=1), group="deinterlace 640x360")
+    rep.extra["deinterlace PSNR dB"] = quality
+
+    def fps(name: str) -> str:
+        return f"{len(inner) / rep.stats(f'deinterlace 640x360: {name}').median:.0f} fields/s"
+
+    rep.row("deinterlacing PSNR, 640x360 moving textured content",
+            ", ".join(f"{m} {quality['trialproc ' + m]:.1f} dB ({fps('trialproc ' + m)})" for m in methods),
+            ", ".join(f"ffmpeg {f} {quality['ffmpeg ' + f]:.1f} dB ({fps('ffmpeg ' + f)}, process start included)"
+                      for f in ("yadif", "bwdif")),
+            "(quality)", "python3 dev.py bench bench_video")
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="20-s videos instead of 90 s")
-    ap.add_argument("--skip-sync", action="store_true")
-    ap.add_argument("--interleaved", type=float, default=20.0, help="seconds per camera for the interleaved timing")
-    ap.add_argument("--reps", type=int, default=2)
-    ap.add_argument("--threads", type=int, default=1, help="decoder threads for ffmpeg and trialproc alike")
+    ap = h.options(__doc__, warmup=0)
+    ap.add_argument("--durations", type=float, nargs="+", default=[30.0, 90.0], help="seconds of video per camera")
+    ap.add_argument("--decode-only", action="store_true", help="also time trialproc's decoding alone")
+    ap.add_argument("--no-deinterlace", action="store_true")
     a = ap.parse_args()
-    global THREADS
-    THREADS = a.threads
     if ffmpeg_exe() is None:
         sys.exit("needs the ffmpeg binary of imageio-ffmpeg")
-    duration = 20.0 if a.quick else 90.0
-    if not a.skip_sync:
-        bench_sync(duration, a.reps)
-    if a.interleaved > 0:
-        for cam in CAMS:
-            make_video((cam, duration))
-        bench_interleaved(duration, min(a.interleaved, duration), a.reps)
-    bench_deinterlace()
+    paths = videos(a.durations)
+    rep = h.Report("bench_video", "LED stage against ffmpeg decode-only, process for process (one decoder thread each)")
+    for d in a.durations:
+        bench_led(rep, d, paths[d], a)
+        sync_check(rep, d)
+    if not a.no_deinterlace:
+        bench_deinterlace(rep, a)
+    rep.finish()
 
 
 if __name__ == "__main__":
