@@ -104,7 +104,8 @@ def _fuzz(src: Path, read: Callable[[Path], Any], examples: int) -> None:
     data = src.read_bytes()
     read(src)  # the seed itself is sound
 
-    @settings(max_examples=examples, deadline=None, suppress_health_check=[HealthCheck.too_slow], database=None)
+    @settings(max_examples=examples, deadline=None, suppress_health_check=[HealthCheck.too_slow], database=None,
+              derandomize=examples < 100)  # the default run is repeatable, the long one explores
     @given(ops=damage_ops())
     def run(ops: list[tuple[str, float, int, int]]) -> None:
         with tempfile.TemporaryDirectory() as d:
