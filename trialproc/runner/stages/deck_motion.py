@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from ...types import Stream
 from ..stage import Stage, StageContext, StageOutput
 
 __all__ = ["deck_motion_stage", "STAGES"]
@@ -21,11 +22,13 @@ def deck_motion_stage(ctx: StageContext) -> StageOutput:
     m = ctx.manifest
     ref = m.imu(m.sync.reference)
     pr = m.processing
+    ship = read_stream(ctx.file("ingest_imu", f"imu_{ref.id}"))
+    # ingest_imu wrote [[imu]].global_frame into the stream, unless its orientation is estimated (then ENU)
     rec = deck_motion_record(
-        read_stream(ctx.file("ingest_imu", f"imu_{ref.id}")), position_sensor_m=ref.position_m,
-        R_ship_from_sensor=ref.R_ship_from_sensor, global_frame=ref.global_frame,
+        ship, position_sensor_m=ref.position_m, R_ship_from_sensor=ref.R_ship_from_sensor, global_frame="auto",
         points={"subject": m.subject.ankle_position_m}, band_hz=pr.band_hz, filter=pr.filter,
         filter_order=pr.filter_order)
+    _check_filtered(rec.streams["sensor"], ship, pr.band_hz)
     out = StageOutput()
     summary: dict[str, Any] = {"band_hz": list(pr.band_hz), "filter": pr.filter, "filter_order": pr.filter_order}
     for name, s in rec.streams.items():
@@ -34,6 +37,21 @@ def deck_motion_stage(ctx: StageContext) -> StageOutput:
     summary |= {f"ship_at_{name}": rms for name, rms in rec.rms().items()}
     out.summary = summary | {"rms_units": _RMS_UNITS, "bridged_share": rec.bridged_share()}
     return out
+
+
+def _check_filtered(sensor: Stream, ship: Stream, band_hz: tuple[float, float] | None) -> None:
+    """Refuse a ship log too short for the band (every band-passed sample NaN), naming the key to set."""
+    import numpy as np
+
+    from ...errors import InputError
+
+    if band_hz is None or len(sensor) == 0 or np.isfinite(sensor.column("roll")).any():
+        return
+    span = float(ship.t[-1] - ship.t[0])
+    low = float(band_hz[0])
+    need = f"; a band from {low:g} Hz needs about {0.5 / low:.3g} s of gap-free log" if low > 0 else ""
+    raise InputError(f"deck_motion: the ship log {ship.meta.get('file', ship.source)!r} spans {span:.3g} s, too short "
+                     f"to band-pass at [processing].band_hz = {list(band_hz)}{need}; set a band its span can hold")
 
 
 STAGES = (Stage("deck_motion", deck_motion_stage, needs=("ingest_imu",)),)
