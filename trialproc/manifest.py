@@ -89,6 +89,7 @@ class ImuInfo:
     device: str | None = None
     global_frame: str = "auto"  # auto | ENU | NED | NWU
     rate_hz: float | None = None  # update rate of an ASCII export without a time base
+    approx_offset_s: float | None = None  # trial time minus device time, roughly: where the clock sync searches
 
 
 @dataclass(frozen=True)
@@ -576,6 +577,7 @@ def parse_manifest(doc: Mapping[str, Any], path: str | Path, *, check_files: boo
                 sec.string("device", None),
                 sec.string("global_frame", "auto", choices=("auto", "ENU", "NED", "NWU")),
                 sec.number("rate_hz", None, positive=True),
+                sec.number("approx_offset_s", None),
             )
         )
         sec.finish()
