@@ -107,11 +107,13 @@ class CameraInfo:
 class TargetInfo:
     """``[calibration_target]``: the test field filmed in ``calibration_media``."""
 
-    pattern: str = "chessboard"  # chessboard | circles | charuco
+    pattern: str = "chessboard"  # chessboard | circles | charuco | field
     rows: int = 6  # inner corners (chessboard)
     cols: int = 9
     square_m: float = 0.025
     subpix_window: int = 5
+    file: Path | None = None  # pattern = "field": CSV of the targets (id,x,y,z[,diameter_m], m)
+    polarity: str = "auto"  # pattern = "field": auto | bright | dark targets
 
 
 @dataclass(frozen=True)
@@ -682,8 +684,11 @@ def parse_manifest(doc: Mapping[str, Any], path: str | Path, *, check_files: boo
         if isinstance(v, bool) or not isinstance(v, int) or v < 2:
             raise ct.err(k, "an integer >= 2", v)
         ints[k] = v
-    target = TargetInfo(ct.string("pattern", "chessboard", choices=("chessboard", "circles", "charuco")),
-                        ints["rows"], ints["cols"], ct.number("square_m", 0.025, positive=True), ints["subpix_window"])
+    pattern = ct.string("pattern", "chessboard", choices=("chessboard", "circles", "charuco", "field"))
+    field_csv = _file(ct, "file", root, check_files) if pattern == "field" else None
+    target = TargetInfo(pattern, ints["rows"], ints["cols"], ct.number("square_m", 0.025, positive=True),
+                        ints["subpix_window"], field_csv, ct.string("polarity", "auto", choices=("auto", "bright",
+                                                                                               "dark")))
     ct.finish()
     return Manifest(path, root, trial, subject, ship, tuple(imus), tuple(cams), sync, tuple(dists), tuple(refs),
                     processing, model, mii, static_file, static_videos, target, dict(doc))
