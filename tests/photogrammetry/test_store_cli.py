@@ -186,7 +186,7 @@ def test_cli_calibrate_writes_into_the_user_library_by_default(tmp_path: Path, s
     monkeypatch.setenv("TRIALPROC_CALIBRATION", str(user))
     monkeypatch.chdir(tmp_path)
     imgs = sorted((shared_data / "opencv-chessboard").glob("left*.jpg"))[:6]
-    rc = main(["calibrate", "cam-u", *map(str, imgs), "--date", "2010-06-01", "--subpix-window", "5", "--json"])
+    rc = main(["calibrate", "cam-u", *map(str, imgs), "--date", "2010-06-01", "--accept-poor", "--json"])
     assert rc == 0
     rep = json.loads(capsys.readouterr().out)
     assert Path(rep["file"]) == user / "cam-u" / "2010-06-01.toml" and rep["n_images"] == 6
@@ -200,12 +200,22 @@ def test_cli_calibrate(tmp_path: Path, shared_data: Path, capsys: pytest.Capture
     folder.mkdir()
     for p in imgs:  # a folder of images stands for its images
         (folder / Path(p).name).write_bytes(Path(p).read_bytes())
-    rc = main(["calibrate", "cam-x", str(folder), "--library", str(tmp_path), "--date", "2010-06-01",
-               "--subpix-window", "11", "--json"])
-    assert rc == 0
+    # the 11 px window of OpenCV's left_intrinsics.yml is too large for left02's squares: refused, gate named
+    args = ["calibrate", "cam-x", str(folder), "--library", str(tmp_path), "--date", "2010-06-01",
+            "--subpix-window", "11", "--json"]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: calibration refused by 1 quality gate (--accept-poor writes it anyway):\n"
+                          "  subpix_window: the sub-pixel window asked for is larger than the squares allow in 1 "
+                          "view(s) (left02.jpg)")
+    assert not (tmp_path / "cam-x").exists()
+    assert main([*args, "--accept-poor"]) == 0
     rep = json.loads(capsys.readouterr().out)
-    assert rep["rejected_views"] == ["left02.jpg"] and rep["n_views"] == 12
-    assert (tmp_path / "cam-x" / "2010-06-01.toml").is_file()
+    assert rep["rejected_views"] == [] and rep["n_views"] == 13 and rep["n_found"] == 13
+    assert rep["failed_gates"][0].startswith("subpix_window: ") and rep["lens_free"] == ["k1", "k2", "p1", "p2", "k3"]
+    assert {g["gate"] for g in rep["gates"]} == {"rms", "views", "coverage", "tilt", "stability", "subpix_window"}
+    entry = read_calibration(tmp_path / "cam-x" / "2010-06-01.toml")
+    assert entry.quality["failed_gates"] == rep["failed_gates"] and entry.quality["lens_reason"].startswith("terms ")
     assert (tmp_path / "cam-x" / "2010-06-01.coverage.png").stat().st_size > 1000
     blank = tmp_path / "blank.png"
     import cv2
@@ -230,7 +240,7 @@ def test_cli_calibrate_from_video(tmp_path: Path, shared_data: Path, capsys: pyt
             writer.write(img)
     writer.release()
     rc = main(["calibrate", "cam-v", str(video), "--library", str(tmp_path), "--date", "2010-06-01",
-               "--subpix-window", "5", "--every", "2", "--max-views", "12", "--json"])
+               "--every", "2", "--max-views", "12", "--json"])
     assert rc == 0
     rep = json.loads(capsys.readouterr().out)
     assert rep["n_images"] == 20 and rep["n_views"] <= 12

@@ -40,14 +40,18 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Any, Protocol
 
 import numpy as np
 
 from .._check import check_positive
 
-if TYPE_CHECKING:
-    from .calibrate import TargetView
+
+class _Points(Protocol):
+    """What the coverage needs of a view (:class:`~.calibrate.TargetView`)."""
+
+    @property
+    def image_points(self) -> Any: ...
 
 __all__ = ["GateBounds", "Gate", "check_gates", "coverage_share", "tilt_spread_deg", "loo_shift", "failed_lines"]
 
@@ -79,7 +83,7 @@ class Gate:
     text: str
 
 
-def coverage_share(views: Sequence[TargetView], size: tuple[int, int], grid: tuple[int, int] = (6, 8)) -> float:
+def coverage_share(views: Sequence[_Points], size: tuple[int, int], grid: tuple[int, int] = (6, 8)) -> float:
     """Share of the image cells (``grid`` rows x cols) holding at least one target point."""
     w, h = size
     hit = np.zeros(grid, dtype=bool)

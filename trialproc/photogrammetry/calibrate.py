@@ -105,8 +105,9 @@ class TargetView:
 class CalibrationRefusedError(CalibrationError, InputError):
     """A calibration failed one or more quality gates (:mod:`.calib_gates`); one line per gate."""
 
-    def __init__(self, what: str, lines: Sequence[str]) -> None:
+    def __init__(self, what: str, lines: Sequence[str], result: Any = None) -> None:
         self.lines = list(lines)
+        self.result = result
         n = len(self.lines)
         super().__init__(f"{what}calibration refused by {n} quality gate{'s' if n > 1 else ''} (--accept-poor "
                          "writes it anyway):\n" + "\n".join(f"  {x}" for x in self.lines))
@@ -469,6 +470,12 @@ def _params(K: Any, dist: Any, std: Array) -> tuple[dict[str, float], dict[str, 
             {n: float(x) for n, x in zip(INTRINSIC_NAMES, sig, strict=True) if np.isfinite(x)})
 
 
+def _params_matrix(values: dict[str, float]) -> tuple[Array, Array]:
+    """K and dist (OpenCV order) from values by name."""
+    K = np.array([[values["fx"], 0.0, values["cx"]], [0.0, values["fy"], values["cy"]], [0.0, 0.0, 1.0]])
+    return K, np.array([values[n] for n in ("k1", "k2", "p1", "p2", "k3")])
+
+
 @dataclass
 class _Adjust:
     """One set of views, its start and the flags every adjustment of it shares."""
@@ -478,8 +485,15 @@ class _Adjust:
     K0: Any
     d0: Any
 
-    def fit(self, views: Sequence[TargetView], free: Sequence[str]) -> tuple[float, Any, Any, Array, Array]:
-        return _run(views, self.size, self.flags | term_flags(free), self.K0, self.d0)
+    def fit(self, views: Sequence[TargetView], free: Sequence[str],
+            guess: tuple[Any, Any] | None = None) -> tuple[float, Any, Any, Array, Array]:
+        """One adjustment; ``guess`` (K, dist) starts it from a nearby solution (same held values)."""
+        import cv2
+
+        if guess is None:
+            return _run(views, self.size, self.flags | term_flags(free), self.K0, self.d0)
+        flags = self.flags | term_flags(free) | cv2.CALIB_USE_INTRINSIC_GUESS
+        return _run(views, self.size, flags, guess[0], guess[1])
 
     def choose(self, views: Sequence[TargetView], terms: str | Sequence[str], fix: Sequence[str]) -> LensModel:
         if not isinstance(terms, str) or terms != "auto":
@@ -505,8 +519,10 @@ def _stability(adj: _Adjust, views: Sequence[TargetView], free: Sequence[str], v
     if len(views) < 4:
         return 0.0, "", ""
 
+    full = _params_matrix(values)
+
     def refit(i: int) -> dict[str, float]:
-        _, K, dist, std, _ = adj.fit([v for j, v in enumerate(views) if j != i], free)
+        _, K, dist, std, _ = adj.fit([v for j, v in enumerate(views) if j != i], free, guess=full)
         return _params(K, dist, std)[0]
 
     shift, name, at = loo_shift(len(views), values, sigmas, refit)
@@ -680,5 +696,5 @@ def calibrate_from_frames(
                            fix=fix, model=model, bounds=bounds)
     res = dataclasses.replace(res, n_images=n, refused=refused, n_found=len(views) + len(refused))
     if res.failed_gates and refuse_poor:
-        raise CalibrationRefusedError(what, res.failed_gates)
+        raise CalibrationRefusedError(what, res.failed_gates, res)
     return res
