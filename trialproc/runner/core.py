@@ -33,6 +33,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, cast
 
+import numpy as np
+
 from .. import __version__
 from ..errors import ManifestError, ProcessingError, TrialprocError
 from ..io.atomic import ensure_writable_dir, write_json_atomic, write_text_atomic
@@ -294,12 +296,17 @@ def _run_stage(stage: Stage, key: str, manifest: Manifest, gen: _Generation, ctx
         announce(f"stage {stage.name} ...")
     t0 = time.perf_counter()
     try:
+        # tasks in this process are covered here; those in worker processes log their own
+        quiet = ctx if ctx.map is serial_map else dataclasses.replace(ctx, map=_quiet_map(ctx.map, stage.name))
         with runtime_warnings_logged(stage.name):
-            res = stage.run(dataclasses.replace(ctx, map=_quiet_map(ctx.map, stage.name)))
+            res = stage.run(quiet)
     except TrialprocError as err:
-        err.args = (f"stage {stage.name} failed: {err}; earlier outputs are intact, resume with "
-                    f"'trialproc process {manifest.root} --from {stage.name}'",)
+        err.args = (f"stage {stage.name} failed: {err}; {_resume(stage, manifest)}",)
         raise
+    except np.linalg.LinAlgError as err:  # a solver fed NaN or a degenerate system: a failure, not a traceback
+        raise ProcessingError(f"stage {stage.name} failed: a linear-algebra solution did not converge ({err}), "
+                              f"its input is degenerate or holds non-finite values (see the damage in "
+                              f"summary.json); {_resume(stage, manifest)}") from err
     dt = time.perf_counter() - t0
     summary = json_safe(res.summary)
     out = manifest.out_dir
@@ -350,11 +357,13 @@ def _quiet_map(map_fn: MapFn, where: str) -> MapFn:
     return quiet
 
 
+def _resume(stage: Stage, manifest: Manifest) -> str:
+    return f"earlier outputs are intact, resume with 'trialproc process {manifest.root} --from {stage.name}'"
+
+
 def json_safe(obj: Any) -> Any:
     """``obj`` with NaN and infinities as ``None`` (JSON has no such numbers) and numpy scalars as Python ones."""
     import math
-
-    import numpy as np
 
     if isinstance(obj, Mapping):
         return {str(k): json_safe(v) for k, v in obj.items()}

@@ -3,7 +3,11 @@
 Reads each camera's video through :mod:`trialproc.io.video`, runs
 :func:`trialproc.video.pipeline.track_camera_fields` and writes
 ``streams/led_<camera>_device.parquet`` (device clock; the image size in its
-meta) and up to 20 diagnostic crops of fields where the LED was lost.
+meta) and up to 20 diagnostic crops of fields where the LED was lost. Frames a
+camera lost without a gap in its timestamps are then found from the LED's
+switch instants against the other cameras and its motion, and the camera's
+track re-stamped (:func:`trialproc.video.drops.repair_frame_drops`); each
+camera's summary states them and its ``bridged_share``.
 """
 
 from __future__ import annotations
@@ -15,10 +19,12 @@ from typing import Any
 
 from ...manifest import Manifest
 from ...progress import ProgressFn
+from ...video.drops import DropRepair
 from ...video.led import LedTrackOptions
 from ..stage import Stage, StageContext, StageOutput, serial_map
 
-__all__ = ["video_leds_stage", "track_camera", "CameraJob", "CameraResult", "VideoLedsParams", "TrackParams"]
+__all__ = ["video_leds_stage", "track_camera", "camera_summary", "CameraJob", "CameraResult", "VideoLedsParams",
+           "TrackParams"]
 
 
 class TrackParams(LedTrackOptions):
@@ -92,16 +98,47 @@ def track_camera(job: CameraJob, progress: ProgressFn | None = None) -> CameraRe
 
 
 def video_leds_stage(ctx: StageContext) -> StageOutput:
-    """Track the LED in every camera (independent tasks through ``ctx.map``)."""
+    """Track the LED in every camera (independent tasks through ``ctx.map``), then repair the frames lost
+    without a timestamp gap (:func:`trialproc.video.drops.repair_frame_drops`)."""
+    from ...io.streams import read_stream, write_stream
+    from ...video.drops import repair_frame_drops
+    from ...video.led import LedTrack
+
     p: VideoLedsParams = ctx.params
     m = ctx.manifest
     jobs = [CameraJob(c.id, Path(c.file), c.field_order, m.out_dir, p.track) for c in m.cameras]
     # field-by-field progress in this process; a callback does not cross to worker processes
     task = partial(track_camera, progress=ctx.progress) if ctx.map is serial_map else track_camera
     results: list[CameraResult] = ctx.map(task, jobs)
-    cams = {r.camera: r.summary for r in results}
+    repair = repair_frame_drops({r.camera: LedTrack.from_stream(read_stream(r.path)) for r in results})
+    for r in results:
+        if r.camera in repair.drops:
+            write_stream(repair.tracks[r.camera].to_stream(camera_id=r.camera), r.path)
+    cams = {r.camera: camera_summary(r.summary, repair, r.camera) for r in results}
     return StageOutput(files={f"led_{r.camera}_device": r.path for r in results},
                        summary={"cameras": cams, "led_fields_total": sum(c["led_fields"] for c in cams.values())})
+
+
+def camera_summary(summary: dict[str, Any], repair: DropRepair, camera: str) -> dict[str, Any]:
+    """One camera's summary entry with the frames it lost without a timestamp gap and its ``bridged_share``."""
+    from ...video.drops import frame_period, input_share
+
+    out = dict(summary)
+    track, drops = repair.tracks[camera], repair.drops.get(camera, ())
+    video = dict(out["damage"]["video"])
+    kinds = {k: dict(v) for k, v in video["kinds"].items()}
+    if drops:
+        lost = repair.dropped_frames(camera)
+        first = int(round((drops[0].after_s - float(track.t_device[0])) / frame_period(track))) + 1
+        entry = kinds.setdefault("dropped_frame", {"count": 0, "first_offset": first, "unit": "frame"})
+        entry["count"] += lost
+        video |= {"kinds": dict(sorted(kinds.items())), "damaged": video["damaged"] + lost}
+        out |= {"dropped_frames": out["dropped_frames"] + lost, "frame_drops": [d.to_dict() for d in drops],
+                "onsets_s": list(track.onsets), "offsets_s": list(track.offsets),
+                "damage": {**out["damage"], "video": video}}
+    missing = sum(kinds.get(k, {}).get("count", 0) for k in ("dropped_frame", "corrupt_packets", "truncated_tail"))
+    out["bridged_share"] = input_share(track, missing_frames=missing, uncertain_share=repair.uncertain_share(camera))
+    return out
 
 
 def _video_files(m: Manifest) -> list[Path]:
