@@ -61,7 +61,7 @@ from .errors import InputError, ParameterError
 from .types import DamageCounter, Stream
 
 __all__ = ["bandpass", "lowpass", "ideal_filter", "sample_rate", "finite_runs", "find_gaps", "Bridge", "bridge_gaps",
-           "bridged_mask", "DEFAULT_MAX_GAP_SAMPLES"]
+           "bridged_mask", "unsound_share", "DEFAULT_MAX_GAP_SAMPLES"]
 
 log = logging.getLogger(__name__)
 
@@ -285,6 +285,26 @@ def bridged_mask(stream: Stream) -> NDArray[np.bool_]:
     if info:
         mask[np.asarray(info["flagged"], dtype=np.intp)] = True
     return mask
+
+
+def unsound_share(stream: Stream, columns: list[str] | None = None) -> float:
+    """Share of the samples of a stream that rest on bridged or missing input (0 for an empty stream).
+
+    A sample counts when :func:`bridged_mask` flags it, when it is listed in
+    ``meta["bridged_samples"]`` (the deck-motion streams,
+    :func:`trialproc.imu.deck.deck_motion`), or when one of ``columns``
+    (default all) is NaN there.
+    """
+    n = len(stream)
+    if n == 0:
+        return 0.0
+    mask = bridged_mask(stream)
+    idx = stream.meta.get("bridged_samples") or []
+    if len(idx):
+        mask[np.asarray(idx, dtype=np.intp)] = True
+    cols = list(stream.data.columns) if columns is None else columns
+    mask |= ~np.isfinite(stream.data[cols].to_numpy(dtype=np.float64)).all(axis=1)
+    return float(mask.mean())
 
 
 def ideal_filter(

@@ -88,6 +88,9 @@ def test_recovers_explicit_gains(thesis_body, sea, rng):
         ({"free": ()}, "free: must name distinct parameters"),
         ({"alpha_ref": "sideways"}, "alpha_ref: must be one of 'zero', 'minus_phi', 'both'"),
         ({"observer": "eyes"}, "observer: must be one of 'roll', 'lateral', 'combined', 'kalman'"),
+        ({"lead_in_s": 59.99}, "lead_in_s: 59.99 s leaves 1 samples of the 60 s record to fit; choose a shorter"),
+        ({"lead_in_s": -1.0}, "lead_in_s: must be finite and >= 0"),
+        ({"delay_bounds_s": (0.3, 0.1)}, r"delay_bounds_s: must be 0 <= low < high <= 2 s, got \(0.3, 0.1\)"),
     ],
 )
 def test_bad_requests(thesis_body, sea, kw, match):
@@ -103,3 +106,50 @@ def test_measurement_outside_the_input_span(thesis_body, sea):
     meas = sea.replace(data=far, units={"alpha": "rad"})
     with pytest.raises(ParameterError, match="measured_alpha: only 0 finite samples inside"):
         identify_posture(meas, sea, thesis_body)
+
+
+def test_the_delay_is_free_by_default_bounds_and_the_start_values(thesis_body, sea, rng):
+    # a subject with a 60 ms delay, fitted from the default start (50 ms) within the default bounds 0-0.4 s
+    d = design_controller(thesis_body, wn=2.3, zeta=0.95)
+    meas = _measured(simulate_posture(sea, thesis_body, d, observer="combined", delay_s=0.06), rng)
+    res = identify_posture(meas, sea, thesis_body, free=("wn", "zeta", "delay_s"))
+    assert res.params["delay_s"] == pytest.approx(0.06, abs=0.005)
+    assert res.params["zeta"] == pytest.approx(0.95, rel=0.03) and res.params["wn"] == pytest.approx(2.3, rel=0.02)
+    # bounds hold: a delay capped at 20 ms cannot reach the truth and comes back on the bound
+    capped = identify_posture(meas, sea, thesis_body, free=("wn", "zeta", "delay_s"), delay_bounds_s=(0.0, 0.02))
+    assert capped.params["delay_s"] == pytest.approx(0.02, abs=1e-6)
+    # no delay at all (the truth 0): 0 is a value, not "not identifiable"
+    meas0 = _measured(simulate_posture(sea, thesis_body, d, observer="combined"), rng)
+    res0 = identify_posture(meas0, sea, thesis_body, free=("wn", "zeta", "delay_s"))
+    assert "delay_s" not in res0.not_identifiable and res0.params["delay_s"] < 3 * res0.std["delay_s"] + 1e-3
+
+
+def test_a_parameter_the_data_cannot_determine_has_no_value(thesis_body, sea, rng):
+    d = design_controller(thesis_body, wn=2.3)
+    meas = _measured(simulate_posture(sea, thesis_body, d, observer="combined"), rng)
+    res = identify_posture(meas, sea, thesis_body, free=("wn", "ff_kp_frac", "ff_kd_frac"))
+    # alpha_ref zero and no voluntary reference: the feed-forward has nothing to act on
+    assert set(res.not_identifiable) == {"ff_kp_frac", "ff_kd_frac"}
+    est = {e["name"]: e for e in res.estimates()}
+    for k in ("ff_kp_frac", "ff_kd_frac"):
+        assert est[k] == {"name": k, "value": None, "sigma": None, "identifiable": False,
+                          "reason": "the fit does not depend on it (zero Jacobian column)"}
+        assert np.isnan(res.std[k]) and res.to_dict()["params"][k] is None and res.to_dict()["std"][k] is None
+    assert est["wn"]["identifiable"] and est["wn"]["sigma"] > 0
+    # the covariance of wn is computed without the blind directions: the same as fitting wn alone
+    alone = identify_posture(meas, sea, thesis_body, free=("wn",))
+    assert res.std["wn"] == pytest.approx(alone.std["wn"], rel=0.02)
+
+
+def test_the_lead_in_is_left_out_of_the_fit(thesis_body, sea, rng):
+    d = design_controller(thesis_body, wn=2.3, zeta=0.95)
+    sim = simulate_posture(sea, thesis_body, d, observer="combined")
+    s = sim.to_stream().select(["alpha"])
+    alpha = s.column("alpha") + rng.normal(0.0, NOISE_RAD, len(s))
+    early = s.t < 10.0
+    alpha[early] += np.radians(3.0) * np.sin(2 * np.pi * 0.5 * s.t[early])  # the subject not ready yet
+    meas = s.with_columns({"alpha": alpha}, {"alpha": "rad"})
+    res = identify_posture(meas, sea, thesis_body, free=("wn", "zeta"))
+    assert res.params["wn"] == pytest.approx(2.3, rel=0.01) and res.params["zeta"] == pytest.approx(0.95, rel=0.02)
+    assert res.extra["n_fit"] == int(np.sum(~early)) and res.extra["lead_in_s"] == 10.0
+    assert res.rmse == pytest.approx(NOISE_RAD, rel=0.1)

@@ -42,12 +42,13 @@ def test_a_lean_the_model_made_agrees_exactly_and_is_kept_as_compared(deck, thes
     res = analyse_posture(deck, thesis_body, facing="port", model=ModelInfo(identify=False), measured_alpha=meas)
     a = res.agreement
     assert a is not None and a.rmse < 1e-12 and a.fit_percent == pytest.approx(100.0) and a.lag_s == 0.0
-    assert a.n == len(deck)
+    assert a.n == int(np.sum(deck.t >= 10.0))  # the 10 s lead-in is left out
     comp = res.compared
     assert comp is not None and list(comp.data.columns) == ["alpha_measured", "alpha_simulated"]
     np.testing.assert_array_equal(comp.t, res.simulation.t)
     np.testing.assert_array_equal(comp.column("alpha_simulated"), res.simulation.outputs["alpha"])
     assert comp.meta["agreement"] == a.to_dict() and comp.meta["max_lag_s"] == 2.0 and comp.meta["band_hz"] is None
+    assert comp.meta["lead_in_s"] == 10.0 and np.isnan(comp.column("alpha_measured")[deck.t < 10.0]).all()
     summ = res.summary()
     assert summ["agreement"] == a.to_dict() and summ["observer"] == "combined" and "identification" not in summ
     assert summ["gains"]["K_P"] == res.design.K_P and summ["comparison"]["filter"] == "ideal"
@@ -60,16 +61,19 @@ def test_the_measured_lean_is_band_passed_like_the_deck_and_compared_on_the_simu
     meas = meas.with_columns({"alpha": meas.column("alpha") + offset}, {"alpha": "rad"})
     res = analyse_posture(deck, thesis_body, facing="port", model=ModelInfo(identify=False), measured_alpha=meas,
                           band_hz=(0.1, 2.0), filter="butterworth", filter_order=2)
-    y = bandpass(meas, low_hz=0.1, high_hz=2.0, method="butterworth", order=2).column("alpha")
+    y = bandpass(meas, low_hz=0.1, high_hz=2.0, method="butterworth", order=2).column("alpha").copy()
+    y[deck.t < 10.0] = np.nan
     np.testing.assert_array_equal(res.compared.column("alpha_measured"), y)
-    expect = compare_signals(y, res.simulation.outputs["alpha"], dt=float(np.median(np.diff(deck.t))), max_lag_s=2.0)
+    model = np.where(deck.t < 10.0, np.nan, res.simulation.outputs["alpha"])
+    expect = compare_signals(y, model, dt=float(np.median(np.diff(deck.t))), max_lag_s=2.0)
     assert res.agreement == expect
     assert res.summary()["comparison"] == {"band_hz": [0.1, 2.0], "filter": "butterworth", "filter_order": 2,
-                                           "max_lag_s": 2.0}
+                                           "max_lag_s": 2.0, "lead_in_s": 10.0,
+                                           "deck_rates": "differentiated angle"}
     # the order is not dropped on the way: order 4 compares another signal
     res4 = analyse_posture(deck, thesis_body, facing="port", model=ModelInfo(identify=False), measured_alpha=meas,
                            band_hz=(0.1, 2.0), filter="butterworth", filter_order=4)
-    assert np.abs(res4.compared.column("alpha_measured") - y).max() > 1e-6
+    assert np.nanmax(np.abs(res4.compared.column("alpha_measured") - y)) > 1e-6
 
 
 def test_a_lean_recorded_over_part_of_the_trial_is_nan_elsewhere(deck, thesis_body):
@@ -78,6 +82,7 @@ def test_a_lean_recorded_over_part_of_the_trial_is_nan_elsewhere(deck, thesis_bo
     res = analyse_posture(deck, thesis_body, facing="port", model=ModelInfo(identify=False), measured_alpha=part)
     y = res.compared.column("alpha_measured")
     inside = (deck.t >= 10.0) & (deck.t <= 30.0)
+    inside &= deck.t >= 10.0  # the lead-in is left out as well
     assert np.isnan(y[~inside]).all() and np.isfinite(y[inside]).all() and res.agreement.n == int(inside.sum())
     later = meas.replace(data=meas.data.set_axis(meas.t + 100.0, axis=0).rename_axis("t"))
     with pytest.raises(ParameterError, match="measured_alpha: has fewer than 3 samples inside the simulated record"):
@@ -107,12 +112,17 @@ def test_the_fit_recovers_the_poles_and_starts_from_the_model_settings(deck, the
     assert ident.params["wn"] == pytest.approx(2.6, rel=1e-3) and ident.params["zeta"] == pytest.approx(0.85, rel=1e-3)
     np.testing.assert_allclose(res.compared.column("alpha_identified"), meas.column("alpha"), atol=1e-6)
     rows = {p["name"]: p for p in res.summary()["identification"]["parameters"]}
-    assert set(rows) == {"wn", "zeta", "ff_kp_frac", "ff_kd_frac"} and rows["wn"]["value"] == ident.params["wn"]
-    # a delay and a third pole in [model] are held in the fit, as in the design
+    assert set(rows) == {"wn", "zeta", "ff_kp_frac", "ff_kd_frac", "delay_s"}
+    assert rows["wn"]["value"] == ident.params["wn"]
+    assert ident.params["delay_s"] == pytest.approx(0.0, abs=1e-3)  # the lean was made without a delay
+    # without a reference to act on (alpha_ref zero) the feed-forward cannot be seen: no value, no sigma, a reason
+    for k in ("ff_kp_frac", "ff_kd_frac"):
+        assert rows[k]["value"] is None and rows[k]["sigma"] is None and not rows[k]["identifiable"]
+        assert "zero Jacobian column" in rows[k]["reason"]
+    # a third pole in [model] is held in the fit, as in the design; a delay there is only the fit's start
     held = dataclasses.replace(model, delay_s=0.08, third_pole=0.6)
     res = analyse_posture(deck, thesis_body, facing="port", model=held, measured_alpha=meas)
-    sim = res.identification.simulation
-    assert sim.params["delay_s"] == 0.08 and res.identification.design.third_pole == -0.6
+    assert res.simulation.params["delay_s"] == 0.08 and res.identification.design.third_pole == -0.6
 
 
 def test_bad_settings_are_named(deck, thesis_body):
@@ -121,3 +131,45 @@ def test_bad_settings_are_named(deck, thesis_body):
         analyse_posture(deck, thesis_body, facing="port", model=ModelInfo(observer="luenberger"))
     with pytest.raises(ParameterError, match="facing: must be one of"):
         analyse_posture(deck, thesis_body, facing="up", model=ModelInfo())
+
+
+def test_the_comparison_and_the_fit_leave_out_the_lead_in(deck, thesis_body):
+    # thesis 5.5.3: the subject is not ready during the first 10 s; what he does then must not count
+    meas = _lean(deck, thesis_body, wn=2.6, zeta=0.85)
+    alpha = meas.column("alpha").copy()
+    alpha[meas.t < 9.9] += 0.05 * np.sin(2 * np.pi * 0.7 * meas.t[meas.t < 9.9])
+    meas = meas.with_columns({"alpha": alpha}, {"alpha": "rad"})
+    res = analyse_posture(deck, thesis_body, facing="port", model=ModelInfo(wn=2.6, zeta=0.85, identify=False),
+                          measured_alpha=meas)
+    assert res.agreement.rmse < 1e-12 and res.agreement.n == int(np.sum(deck.t >= 10.0))
+    res = analyse_posture(deck, thesis_body, facing="port", model=ModelInfo(wn=2.3, zeta=1.0), measured_alpha=meas)
+    ident = res.identification
+    assert ident.params["wn"] == pytest.approx(2.6, rel=1e-3) and ident.params["zeta"] == pytest.approx(0.85, rel=1e-3)
+    assert ident.extra["lead_in_s"] == 10.0
+    # a short record keeps three quarters of itself
+    short = analyse_posture(deck.replace(data=deck.data[deck.t < 20.0]), thesis_body, facing="port",
+                            model=ModelInfo(identify=False), measured_alpha=meas)
+    assert short.lead_in_s == pytest.approx(5.0)
+
+
+def test_phi_rates_come_from_the_filtered_rate_gyro(deck, thesis_body):
+    # thesis 5.5.3: phi' and phi'' are the filtered gyro output and its derivative, not derivatives of the angle
+    t = deck.t
+    w = 2 * np.pi * 0.2
+    rate, acc = 0.05 * w * np.cos(w * t), -0.05 * w * w * np.sin(w * t)
+    noisy = deck.column("roll") + np.radians(0.15) * np.sin(2 * np.pi * 1.7 * t)  # an angle error the gyro has not
+    gyro = deck.with_columns({"roll": noisy, "roll_rate": rate, "pitch_rate": 0 * t, "roll_acc": acc,
+                              "pitch_acc": 0 * t},
+                             {"roll": "rad", "roll_rate": "rad/s", "pitch_rate": "rad/s", "roll_acc": "rad/s^2",
+                              "pitch_acc": "rad/s^2"})
+    inp = sway_inputs(gyro, facing="port", rates=True)
+    np.testing.assert_array_equal(inp.column("phi_dot"), rate)
+    np.testing.assert_array_equal(inp.column("phi_ddot"), acc)
+    np.testing.assert_array_equal(sway_inputs(gyro, facing="starboard", rates=True).column("phi_dot"), -rate)
+    res = analyse_posture(gyro, thesis_body, facing="port", model=ModelInfo(identify=False))
+    np.testing.assert_array_equal(res.simulation.inputs.column("phi_ddot"), acc)
+    assert res.comparison_settings()["deck_rates"] == "rate gyro"
+    # differentiated, the 0.15 deg error at 1.7 Hz would be a phi'' error of 0.15 deg x (2 pi 1.7)^2 = 17 deg/s^2,
+    # several times the deck's true 4.5 deg/s^2
+    diff = np.gradient(np.gradient(noisy, t), t)
+    assert np.abs(diff - acc)[10:-10].max() > 3 * np.abs(acc).max()

@@ -164,3 +164,24 @@ def test_chain_with_the_postural_model() -> None:
     still = out.select(["gamma"]).with_columns({"gamma": np.zeros(n)}, {"gamma": "rad"})
     res0 = compare_mii(deck, params=p, observed_times=[], gamma=still)
     assert np.array_equal(res0.predicted["boccadamo"].times, res0.predicted["graham"].times)
+
+
+def test_observed_interruptions_only_inside_the_trial_and_per_minute_of_the_person() -> None:
+    # the lean is recorded from -20 s to 140 s (the person's logger runs before and after the trial); it shows
+    # interruptions at -10 s, 30.5 s, 60 s and 130 s; the deck record is 0-119.95 s; the person's lean covers
+    # only 20-119.95 s of it (NaN before 20 s: not yet recording)
+    ta = np.arange(-20.0, 140.0, 1 / FS)
+    pulses = sum(np.exp(-(((ta - t0) / 1.0) ** 2)) for t0 in (-10.0, 30.5, 60.0, 130.0))
+    a = 0.3 * pulses
+    a[(ta >= 0) & (ta < 20.0)] = np.nan
+    alpha = Stream.from_arrays(ta, {"alpha": a}, {"alpha": "rad"}, frame="ship", source="mtx")
+    res = compare_mii(_motion(), params=MIIParameters(height_m=1.0), alpha=alpha)
+    assert len(res.observed_times) == 2 and np.all((res.observed_times > 20) & (res.observed_times < 70))
+    seen = ta[(ta >= T[0]) & (ta <= T[-1]) & np.isfinite(a)]
+    observed_s = seen[-1] - seen[0]  # about 100 s: the lean's samples inside the trial
+    assert observed_s == pytest.approx(100.0, abs=0.1)
+    assert res.observed_rate_per_min == pytest.approx(2 * 60.0 / observed_s)
+    assert res.to_dict()["observed"]["duration_s"] == pytest.approx(observed_s)
+    # a list of times: those outside the deck's record are not the trial's
+    listed = compare_mii(_motion(), params=MIIParameters(height_m=1.0), observed_times=[-5.0, 30.0, 200.0])
+    assert list(listed.observed_times) == [30.0] and listed.observed_rate_per_min == pytest.approx(60.0 / T[-1])

@@ -92,3 +92,28 @@ def test_bad_inputs_are_named():
         assess_motion(deck, com_height_m=0.0, facing="port")
     with pytest.raises(ParameterError, match="task: must be one of"):
         assess_motion(deck, com_height_m=1.0, facing="port", nordforsk_task="fishing")
+
+
+def test_a_steady_heel_the_band_pass_removed_is_put_back_before_counting():
+    # 3 deg of heel and 12 deg of roll at 0.1 Hz: the subject facing forward tips sideways (b/h = 0.25: a tilt
+    # of 0.25 rad, 14.3 deg, reaches the threshold g b/h) once per cycle, where 3 + 12 = 15 deg > 14.3 deg;
+    # without the heel 12 deg never reaches it
+    from trialproc.filters import bandpass
+
+    roll = np.radians(3.0) + np.radians(12.0) * np.sin(2 * np.pi * 0.1 * T)
+    raw = _deck(roll=roll)
+    filtered = bandpass(raw, low_hz=0.05, high_hz=2.0, columns=["roll"])
+    assert abs(np.mean(filtered.column("roll"))) < 1e-9  # the band-pass took the heel away
+    on_raw = assess_motion(raw, com_height_m=1.0, facing="forward").summary()
+    lost = assess_motion(filtered, com_height_m=1.0, facing="forward").summary()
+    kept = assess_motion(filtered, com_height_m=1.0, facing="forward", unfiltered=raw)
+    assert on_raw["graham_per_minute"] == pytest.approx(6.0, rel=0.05)  # once per 10 s cycle
+    assert lost["graham_per_minute"] == 0.0
+    assert kept.summary()["table"] == on_raw["table"]
+    assert kept.steady_rad == pytest.approx((math.radians(3.0), 0.0), abs=1e-9)
+    assert any("steady heel 3.00 deg" in n for n in kept.summary()["notes"])
+    # the personnel criteria stay RMS figures of the motion about its mean
+    assert kept.summary()["criteria"] == lost["criteria"]
+    bad = raw.with_columns({"roll": np.full_like(T, np.nan)}, {"roll": "rad"})
+    with pytest.raises(ParameterError, match="unfiltered: has no finite roll to take the steady heel and trim from"):
+        assess_motion(filtered, com_height_m=1.0, facing="forward", unfiltered=bad)

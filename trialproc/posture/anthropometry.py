@@ -102,6 +102,7 @@ def anthropometry(
     *,
     com_height_m: float | None = None,
     ankle_height_m: float | None = None,
+    com_above_ankle_m: float | None = None,
     J_COM_kgm2: float | None = None,
     otolith_height_m: float | None = None,
     g: float = STANDARD_GRAVITY,
@@ -118,6 +119,10 @@ def anthropometry(
         Measured CoM height above the sole, m; default ``0.56 H`` [Gambino 2006].
     ankle_height_m : float, optional
         Measured ankle height above the sole, m; default ``0.04 H`` [Winter 2005].
+    com_above_ankle_m : float, optional
+        Measured CoM height above the ankle joint ``h``, m (what
+        ``[subject].com_height_m`` gives): the pendulum's length itself; the
+        CoM above the sole is then ``h + h_A``. Excludes ``com_height_m``.
     J_COM_kgm2 : float, optional
         Measured moment of inertia about the CoM, kg m^2; default the
         regression of Matsuo et al. (1995), (4.24).
@@ -147,8 +152,13 @@ def anthropometry(
     gg = check_positive("g", g)
     if H > 3.0:
         raise ParameterError("height_m", f"must be a human height in metres (< 3 m), got {height_m!r}")
-    h_com = _COM_FRACTION * H if com_height_m is None else check_positive("com_height_m", com_height_m)
     h_a = _ANKLE_FRACTION * H if ankle_height_m is None else check_positive("ankle_height_m", ankle_height_m)
+    if com_above_ankle_m is not None:
+        if com_height_m is not None:
+            raise ParameterError("com_above_ankle_m", "give the CoM height above the sole or above the ankle, not both")
+        h_com = check_positive("com_above_ankle_m", com_above_ankle_m) + h_a
+    else:
+        h_com = _COM_FRACTION * H if com_height_m is None else check_positive("com_height_m", com_height_m)
     if h_com <= h_a:
         raise ParameterError("com_height_m", f"the CoM ({h_com:.3f} m) must lie above the ankle ({h_a:.3f} m)")
     if h_com >= H:

@@ -4,16 +4,37 @@ Free parameters (any subset, names as in :data:`PARAMETERS`): the closed-loop
 poles (``wn``, ``zeta``, ``third_pole``) *or* the gains (``K_P``, ``K_D``,
 ``K_I``), the feed-forward fractions (``ff_kp_frac``, ``ff_kd_frac``), a common
 scale of the observer poles (``observer_scale``) and the sensorimotor delay
-(``delay_s``). The reference choice ``alpha_ref`` (``"zero"`` or
-``"minus_phi"``) is discrete: with ``alpha_ref="both"`` each is fitted and the
-better kept.
+(``delay_s``, bounded to 0-0.4 s by default: a subject's reaction delay is
+tens of milliseconds, and a delay held at 0 when the subject has one biases
+zeta and wn far beyond their sigmas). The reference choice ``alpha_ref``
+(``"zero"`` or ``"minus_phi"``) is discrete: with ``alpha_ref="both"`` each
+is fitted and the better kept.
 
 Least squares (:func:`scipy.optimize.least_squares`, trust region with
-bounds) on ``alpha_model(t) - alpha_measured(t)``. Uncertainties from the
-Jacobian at the solution, ``cov = s^2 (J^T J)^-1`` with ``s^2 = SSR / (n - p)``.
-A parameter is reported *not identifiable* when the scaled Jacobian is rank
+bounds) on ``alpha_model(t) - alpha_measured(t)``, leaving out a lead-in
+(``lead_in_s``, default 10 s: thesis 5.5.3 ignores the first ten seconds, and
+the model starts from rest while the subject does not).
+
+Uncertainties. The residuals of a lean fit are not white: the unmodelled sway
+and the band-pass make them coloured, so ``s^2 (J^T J)^-1`` (which assumes
+independent samples) is several times too small. The covariance is the
+sandwich ``(J^T J)^-1 J^T S J (J^T J)^-1`` with ``S`` the Toeplitz matrix of
+the residuals' autocovariance (biased estimate, Bartlett-tapered to
+``corr_window_s``, a positive semi-definite choice), scaled by
+``n / (n - p)``. For white residuals it reduces to ``s^2 (J^T J)^-1``; the ratio
+of the two variances per parameter is the effective-sample-size factor
+``n / n_eff`` (``extra["n_over_n_eff"]``).
+
+A parameter is reported *not identifiable* (no value, no sigma, a reason) when
+the fit does not depend on it (a zero Jacobian column, e.g. the feed-forward
+fractions without a reference to act on), when the scaled Jacobian is rank
 deficient in its direction, when it correlates with another beyond
-``|rho| > 0.99``, or when its standard deviation exceeds its value.
+``|rho| > 0.9999`` (only a combination is determined; a correlation of
+0.99 widens the marginal sigmas, which say so, and is listed in
+``extra["correlated"]``), or when its standard deviation exceeds its value (for a
+parameter whose value may be 0, such as the delay, exceeds the larger of its
+value and :data:`RESOLUTION`). The covariance of the others is computed
+without the not-identifiable directions.
 """
 
 from __future__ import annotations
@@ -27,7 +48,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import least_squares
 
-from .._check import check_option
+from .._check import check_option, check_positive
 from ..errors import ConvergenceError, ParameterError
 from ..types import Stream
 from .anthropometry import BodyParams
@@ -42,7 +63,7 @@ from .observers import (
 )
 from .simulate import SimulationResult, build_closed_loop, prepare_inputs, run_linear, simulate_posture
 
-__all__ = ["IdentificationResult", "identify_posture", "PARAMETERS"]
+__all__ = ["IdentificationResult", "identify_posture", "PARAMETERS", "RESOLUTION", "LEAD_IN_S", "CORR_WINDOW_S"]
 
 log = logging.getLogger(__name__)
 Array = NDArray[np.float64]
@@ -58,8 +79,17 @@ PARAMETERS: dict[str, tuple[float | None, float, float]] = {
     "ff_kp_frac": (0.30, -1.0, 2.0),
     "ff_kd_frac": (0.95, -1.0, 2.0),
     "observer_scale": (1.0, 0.05, 20.0),
-    "delay_s": (0.05, 1e-3, 0.5),
+    "delay_s": (0.05, 0.0, 0.4),
 }
+#: parameters whose value may be 0: not identifiable only when sigma exceeds this floor (and the value)
+RESOLUTION: dict[str, float] = {"delay_s": 0.1, "ff_kp_frac": 0.5, "ff_kd_frac": 0.5}
+#: default lead-in left out of the fit, s (thesis 5.5.3)
+LEAD_IN_S = 10.0
+#: default span of the residuals' autocovariance used for the sigmas, s
+CORR_WINDOW_S = 10.0
+#: further starting delays of a fit with a free delay, s (the best fit is kept)
+DELAY_STARTS_S = (0.15, 0.3)
+_UNSTABLE = 1e3  # the model's lean at a trial point whose loop is unstable, rad: a far-off residual
 _POLE_PARAMS = ("wn", "zeta", "third_pole")
 _GAIN_PARAMS = ("K_P", "K_D", "K_I")
 _OBS = {"roll": design_roll_observer, "lateral": design_lateral_observer, "combined": design_combined_observer}
@@ -72,9 +102,11 @@ class IdentificationResult:
     Attributes
     ----------
     params : Mapping[str, float]
-        Fitted values of the free parameters (SI).
+        Fitted values of the free parameters (SI); a not-identifiable one
+        keeps the value the solver left it at (what ``simulation`` used),
+        which is no estimate: :meth:`estimates` gives None for it.
     std : Mapping[str, float]
-        One-sigma uncertainties from the Jacobian.
+        One-sigma uncertainties (module notes); NaN for a not-identifiable parameter.
     correlation : ndarray, shape (p, p)
         Correlation matrix of the free parameters (order of ``free``).
     free : tuple of str
@@ -116,11 +148,25 @@ class IdentificationResult:
     n_eval: int
     extra: Mapping[str, Any] = field(default_factory=dict)
 
+    def estimates(self) -> list[dict[str, Any]]:
+        """One entry per free parameter: ``name, value, sigma, identifiable`` and, when not, ``reason``
+        (``value`` and ``sigma`` None then: the data do not determine it)."""
+        out: list[dict[str, Any]] = []
+        for k in self.free:
+            ok = k not in self.not_identifiable
+            e: dict[str, Any] = {"name": k, "value": float(self.params[k]) if ok else None,
+                                 "sigma": float(self.std[k]) if ok else None, "identifiable": ok}
+            if not ok:
+                e["reason"] = self.reasons.get(k, "")
+            out.append(e)
+        return out
+
     def to_dict(self) -> dict[str, Any]:
-        """JSON-friendly summary."""
+        """JSON-friendly summary (None for what the data do not determine)."""
+        est = {e["name"]: e for e in self.estimates()}
         return {
-            "params": dict(self.params),
-            "std": dict(self.std),
+            "params": {k: e["value"] for k, e in est.items()},
+            "std": {k: e["sigma"] for k, e in est.items()},
             "free": list(self.free),
             "alpha_ref": self.alpha_ref,
             "alpha_ref_costs": dict(self.alpha_ref_costs),
@@ -217,6 +263,9 @@ def identify_posture(
     column: str = "alpha",
     resample: bool = False,
     max_nfev: int = 200,
+    lead_in_s: float = LEAD_IN_S,
+    delay_bounds_s: tuple[float, float] = (0.0, 0.4),
+    corr_window_s: float = CORR_WINDOW_S,
 ) -> IdentificationResult:
     """Fit model parameters to a measured lean from the vertical.
 
@@ -248,6 +297,13 @@ def identify_posture(
         Passed to the input preparation (uneven inputs).
     max_nfev : int
         Evaluation limit of the solver.
+    lead_in_s : float
+        Samples earlier than this after the inputs' start are left out of the
+        fit (the simulation still starts at the inputs' start), s.
+    delay_bounds_s : (float, float)
+        Bounds of a free ``delay_s``, s.
+    corr_window_s : float
+        Span of the residuals' autocovariance the sigmas account for, s (module notes).
 
     Returns
     -------
@@ -276,28 +332,46 @@ def identify_posture(
         raise ParameterError(
             "free", "give either closed-loop poles (wn, zeta, third_pole) or gains (K_P, K_D, K_I), not both"
         )
+    lead = check_positive("lead_in_s", lead_in_s, strict=False)
+    d_lo, d_hi = _delay_bounds(delay_bounds_s)
     t, W, _, _ = prepare_inputs(inputs, resample=resample)
     tm = measured_alpha.t
     y = measured_alpha.column(column)
     sel = (tm >= t[0]) & (tm <= t[-1]) & np.isfinite(y)
+    if sel.sum() <= len(free_t) + 2:
+        raise ParameterError("measured_alpha", f"only {int(sel.sum())} finite samples inside the inputs' time span")
+    sel &= tm >= t[0] + lead
+    if sel.sum() <= len(free_t) + 2:
+        raise ParameterError("lead_in_s", f"{lead:g} s leaves {int(sel.sum())} samples of the "
+                             f"{t[-1] - t[0]:.3g} s record to fit; choose a shorter lead-in")
     tm, y = tm[sel], y[sel]
-    if y.size <= len(free_t) + 2:
-        raise ParameterError("measured_alpha", f"only {y.size} finite samples inside the inputs' time span")
     start = _starting_values(body, free_t, init, fix, uses_gains)
     model = _Model(
         body, free_t, {k: v for k, v in start.items() if k not in free_t}, observer, observer_poles, t, W, tm
     )
     x0 = np.array([start[k] for k in free_t])
-    lo = np.array([PARAMETERS[k][1] for k in free_t])
-    hi = np.array([PARAMETERS[k][2] for k in free_t])
-    x0 = np.clip(x0, lo + 1e-9 * np.abs(lo), hi - 1e-9 * np.abs(hi))
+    lo = np.array([d_lo if k == "delay_s" else PARAMETERS[k][1] for k in free_t])
+    hi = np.array([d_hi if k == "delay_s" else PARAMETERS[k][2] for k in free_t])
+    x0 = np.clip(x0, lo + 1e-6 * (hi - lo), hi - 1e-6 * (hi - lo))
     refs = ("zero", "minus_phi") if alpha_ref == "both" else (alpha_ref,)
-    fits = {r: _fit(model, x0, lo, hi, y, r, max_nfev) for r in refs}
+    fits = {r: _fit_from_starts(model, x0, lo, hi, y, r, max_nfev) for r in refs}
     best = min(fits, key=lambda r: float(fits[r].cost))
     res = fits[best]
     if not np.all(np.isfinite(res.x)):
         raise ConvergenceError("posture identification diverged", res)
-    return _result(model, res, y, best, {r: 2.0 * float(f.cost) for r, f in fits.items()}, inputs, observer)
+    if np.all(np.asarray(res.fun) == _UNSTABLE - y):
+        raise ConvergenceError("posture identification found no stable loop that fits the lean; start it from "
+                               "other [model] poles or delay", res)
+    dt = float(np.median(np.diff(tm))) if tm.size > 1 else 1.0
+    return _result(model, res, y, best, {r: 2.0 * float(f.cost) for r, f in fits.items()}, inputs, observer,
+                   max(int(round(corr_window_s / dt)), 0), lead)
+
+
+def _delay_bounds(bounds: tuple[float, float]) -> tuple[float, float]:
+    lo, hi = (float(b) for b in bounds)
+    if not (np.isfinite(lo) and np.isfinite(hi) and 0.0 <= lo < hi <= 2.0):
+        raise ParameterError("delay_bounds_s", f"must be 0 <= low < high <= 2 s, got {tuple(bounds)!r}")
+    return lo, hi
 
 
 def _starting_values(
@@ -319,6 +393,25 @@ def _starting_values(
     return v
 
 
+def _fit_from_starts(model: _Model, x0: Array, lo: Array, hi: Array, y: Array, ref: str, max_nfev: int) -> Any:
+    """The best of the fits from ``x0`` and, with a free delay, from :data:`DELAY_STARTS_S` too.
+
+    The residual is far from quadratic in the delay (a delay shifts the
+    response by a fraction of the sway period), so a single start can end in
+    a local minimum or in the unstable region of a long delay and fast poles.
+    """
+    starts = [x0]
+    if "delay_s" in model.free:
+        i = model.free.index("delay_s")
+        for d in DELAY_STARTS_S:
+            if lo[i] < d < hi[i] and abs(d - x0[i]) > 0.02:
+                x = x0.copy()
+                x[i] = d
+                starts.append(x)
+    fits = [_fit(model, x, lo, hi, y, ref, max_nfev) for x in starts]
+    return min(fits, key=lambda f: float(f.cost))
+
+
 def _fit(model: _Model, x0: Array, lo: Array, hi: Array, y: Array, ref: str, max_nfev: int) -> Any:
     scale = np.maximum(np.abs(x0), 1e-2)
 
@@ -327,7 +420,7 @@ def _fit(model: _Model, x0: Array, lo: Array, hi: Array, y: Array, ref: str, max
             return model.alpha(x, ref) - y
         except ParameterError:
             # an unstable trial point: a large, smooth penalty steers the solver back
-            return np.full_like(y, 1e3)
+            return _UNSTABLE - y
 
     try:
         return least_squares(fun, x0, bounds=(lo, hi), x_scale=scale, diff_step=1e-6, max_nfev=max_nfev)
@@ -336,42 +429,48 @@ def _fit(model: _Model, x0: Array, lo: Array, hi: Array, y: Array, ref: str, max
 
 
 def _result(
-    model: _Model, res: Any, y: Array, ref: str, costs: dict[str, float], inputs: Stream, observer: str | None
+    model: _Model, res: Any, y: Array, ref: str, costs: dict[str, float], inputs: Stream, observer: str | None,
+    window: int, lead_in_s: float,
 ) -> IdentificationResult:
     free = model.free
-    r = np.asarray(res.fun, dtype=np.float64)
     n, p = y.size, len(free)
-    ssr = float(r @ r)
+    r = np.asarray(res.fun, dtype=np.float64)
+    ssr = float((r**2).sum())
     sst = float(((y - y.mean()) ** 2).sum())
     J = np.asarray(res.jac, dtype=np.float64)
-    s2 = ssr / max(n - p, 1)
     colnorm = np.linalg.norm(J, axis=0)
     Js = J / np.where(colnorm > 0, colnorm, 1.0)
     sv = np.linalg.svd(Js, compute_uv=False)
-    cov = s2 * np.linalg.pinv(J.T @ J)
-    std = np.sqrt(np.clip(np.diag(cov), 0, None))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        corr = cov / np.outer(std, std)
-    corr = np.where(np.isfinite(corr), corr, 0.0)
     reasons: dict[str, str] = {}
     for i, k in enumerate(free):
-        if colnorm[i] <= 1e-12 * max(float(colnorm.max()), 1e-300):
+        if colnorm[i] <= 1e-9 * max(float(colnorm.max()), 1e-300):
             reasons[k] = "the fit does not depend on it (zero Jacobian column)"
-            continue
-        partners = [free[j] for j in range(p) if j != i and abs(corr[i, j]) > 0.99]
+    keep = [i for i, k in enumerate(free) if k not in reasons]
+    cov, ratio = _covariance(J[:, keep], r, p, window)
+    std_k = np.sqrt(np.clip(np.diag(cov), 0, None))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr_k = cov / np.outer(std_k, std_k)
+    corr = np.zeros((p, p))
+    corr[np.ix_(keep, keep)] = np.where(np.isfinite(corr_k), corr_k, 0.0)
+    std = np.full(p, np.nan)
+    std[keep] = std_k
+    for i in keep:
+        k = free[i]
+        partners = [free[j] for j in keep if j != i and abs(corr[i, j]) > 0.9999]
+        floor = max(abs(float(res.x[i])), RESOLUTION.get(k, 0.0))
         if partners:
-            reasons[k] = f"correlated beyond 0.99 with {', '.join(partners)}"
-        elif std[i] > abs(res.x[i]):
-            reasons[k] = f"standard deviation {std[i]:.3g} exceeds its value {res.x[i]:.3g}"
+            reasons[k] = f"correlated beyond 0.9999 with {', '.join(partners)}: only a combination is determined"
+        elif not std[i] <= floor:
+            reasons[k] = f"standard deviation {std[i]:.3g} exceeds {floor:.3g}: the data do not determine it"
     if sv.size and sv[-1] < 1e-8 * sv[0] and not reasons:
-        reasons[free[int(np.argmax(std))]] = "the scaled Jacobian is rank deficient"
+        reasons[free[int(np.nanargmax(std))]] = "the scaled Jacobian is rank deficient"
     v = model.values(res.x)
     design = model.design(v)
     obs = model.observer_design(v)
     sim = simulate_posture(inputs, model.body, design, observer=obs, alpha_ref=ref, delay_s=v.get("delay_s", 0.0))
     return IdentificationResult(
         params={k: float(x) for k, x in zip(free, res.x, strict=True)},
-        std={k: float(s) for k, s in zip(free, std, strict=True)},
+        std={k: float(std[i]) if k not in reasons else float("nan") for i, k in enumerate(free)},
         correlation=corr,
         free=free,
         alpha_ref=ref,
@@ -386,5 +485,35 @@ def _result(
         success=bool(res.success),
         message=str(res.message),
         n_eval=model.n_eval,
-        extra={"singular_values": sv.tolist(), "observer": observer or "none"},
+        extra={"singular_values": sv.tolist(), "observer": observer or "none", "lead_in_s": lead_in_s,
+               "correlated": sorted(f"{free[i]}~{free[j]}" for i in keep for j in keep
+                                    if i < j and abs(corr[i, j]) > 0.99),
+               "n_fit": n, "corr_window_samples": window,
+               "n_over_n_eff": {free[i]: float(q) for i, q in zip(keep, ratio, strict=True)}},
     )
+
+
+def _covariance(J: Array, r: Array, p_all: int, window: int) -> tuple[Array, Array]:
+    """Sandwich covariance for coloured residuals (module notes) and its ratio to the white-noise one per parameter.
+
+    ``window`` is the number of lags of the residuals' autocovariance kept (Bartlett taper).
+    """
+    from scipy.signal import fftconvolve
+
+    n, p = J.shape
+    if p == 0:
+        return np.zeros((0, 0)), np.zeros(0)
+    dof = n / max(n - p_all, 1)
+    A_inv = np.linalg.pinv(J.T @ J)
+    L = min(window, n - 1)
+    full = np.correlate(r, r, mode="full") if n < 4096 else fftconvolve(r, r[::-1], mode="full")
+    gamma = full[n - 1 : n + L] / n  # lags 0..L, biased estimate
+    kernel = gamma * (1.0 - np.arange(L + 1) / (L + 1))
+    sym = np.concatenate([kernel[:0:-1], kernel])
+    SJ = fftconvolve(J, sym[:, None], mode="same", axes=0)
+    meat = J.T @ SJ
+    cov = dof * A_inv @ (0.5 * (meat + meat.T)) @ A_inv
+    white = dof * gamma[0] * np.diag(A_inv)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = np.where(white > 0, np.diag(cov) / white, 1.0)
+    return np.asarray(cov, dtype=np.float64), np.asarray(ratio, dtype=np.float64)

@@ -47,12 +47,13 @@ FACINGS: dict[str, tuple[float, float, float]] = {
     "aft": (-1.0, 0.0, 0.0),
 }
 #: units of the sway-plane columns
-SWAY_UNITS = {"phi": "rad", "a_lat": "m/s^2", "a_vert": "m/s^2", "r_gamma": "rad"}
+SWAY_UNITS = {"phi": "rad", "a_lat": "m/s^2", "a_vert": "m/s^2", "r_gamma": "rad", "phi_dot": "rad/s",
+              "phi_ddot": "rad/s^2"}
 
 Array = NDArray[np.float64]
 
 
-def sway_inputs(deck: Stream, *, facing: str) -> Stream:
+def sway_inputs(deck: Stream, *, facing: str, rates: bool = False) -> Stream:
     """Deck motion at the ankle -> sway-plane inputs of the pendulum.
 
     Parameters
@@ -63,12 +64,21 @@ def sway_inputs(deck: Stream, *, facing: str) -> Stream:
         excluded] along the ship axes at the ankle.
     facing : {"port", "starboard", "forward", "aft"}
         Direction the subject faces.
+    rates : bool
+        Also give ``phi_dot`` [rad/s] and ``phi_ddot`` [rad/s^2] from the
+        deck's rate gyro: the body rates ``roll_rate, pitch_rate`` and their
+        derivatives ``roll_acc, pitch_acc`` about the sway axis ``n``
+        (``phi' = omega . n``, exact to first order in the angles), as thesis
+        5.5.3 takes the angular accelerations from the filtered gyro outputs.
+        Without them the simulation differentiates ``phi``, which amplifies
+        the noise of a measured angle; a synthetic deck made of exact angles
+        may leave them out.
 
     Returns
     -------
     Stream
-        Columns ``phi`` [rad], ``a_lat``, ``a_vert`` [m/s^2]; frame
-        ``"sway:<facing>"``; same time index.
+        Columns ``phi`` [rad], ``a_lat``, ``a_vert`` [m/s^2] (and ``phi_dot``,
+        ``phi_ddot`` with ``rates``); frame ``"sway:<facing>"``; same time index.
 
     Raises
     ------
@@ -83,6 +93,10 @@ def sway_inputs(deck: Stream, *, facing: str) -> Stream:
     N = np.column_stack([np.cos(roll) * np.sin(pitch), -np.sin(roll), np.cos(roll) * np.cos(pitch)])
     phi = np.arctan2(-(N @ f), N[:, 2])
     cols = {"phi": phi, "a_lat": acc @ f, "a_vert": acc[:, 2]}
+    if rates:
+        n = np.cross(f, [0.0, 0.0, 1.0])
+        cols["phi_dot"] = n[0] * deck.column("roll_rate") + n[1] * deck.column("pitch_rate")
+        cols["phi_ddot"] = n[0] * deck.column("roll_acc") + n[1] * deck.column("pitch_acc")
     return Stream.from_arrays(
         deck.t,
         cols,

@@ -1,12 +1,19 @@
 """The postural model on one trial: simulated on the measured deck motion, compared with the measured lean, fitted.
 
 Thesis 5.5.3: the model of Chapter 4 is driven by the deck motion at the
-subject's ankle (band-passed like every deck stream); the lean from the
-vertical the MTx measured is band-passed the same way, so both hold the same
-frequencies, and compared with the simulated lean on the simulation's instants
-(:func:`trialproc.validation.compare.compare_signals`); optionally the model's
-poles and feed-forward are then fitted to it
-(:func:`~trialproc.posture.identify.identify_posture`).
+subject's ankle (band-passed like every deck stream; ``phi'`` and ``phi''``
+from the filtered rate gyro and its derivative, not differentiated from the
+roll angle); the lean from the vertical the MTx measured is band-passed the
+same way, so both hold the same frequencies, and compared with the simulated
+lean on the simulation's instants
+(:func:`trialproc.validation.compare.compare_signals`) after a lead-in
+(:data:`~trialproc.posture.identify.LEAD_IN_S`, 10 s: the thesis ignores the
+first ten seconds, and the model starts from rest while the subject does not;
+on a record shorter than four lead-ins, its first quarter: the model's start
+transient has decayed after a few seconds, and a short record cannot spare
+half its samples). Optionally the
+model's poles, feed-forward and reaction delay are then fitted to it
+(:func:`~trialproc.posture.identify.identify_posture`) on the same samples.
 
 What is compared is kept as a stream (:attr:`PostureAnalysis.compared`), so a
 report draws exactly the numbers the statistics came from.
@@ -20,23 +27,26 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from .._check import check_option
+from .._check import check_option, check_positive
 from ..errors import ParameterError
 from ..types import Stream
 from ..validation.compare import Agreement, compare_signals
 from .anthropometry import BodyParams
 from .design import ControllerDesign, design_controller
-from .identify import IdentificationResult, identify_posture
+from .identify import LEAD_IN_S, IdentificationResult, identify_posture
 from .inputs import sway_inputs
-from .simulate import SimulationResult, simulate_posture
+from .simulate import SimulationResult, prepare_inputs, simulate_posture
 
-__all__ = ["ModelSettings", "PostureAnalysis", "analyse_posture", "COMPARED_UNITS"]
+__all__ = ["ModelSettings", "PostureAnalysis", "analyse_posture", "COMPARED_UNITS", "DECK_INPUT_COLUMNS", "FIT_FREE"]
 
 Array = NDArray[np.float64]
 
 #: columns of :attr:`PostureAnalysis.compared` and their units
 COMPARED_UNITS = {"alpha_measured": "rad", "alpha_simulated": "rad", "alpha_identified": "rad"}
 _DECK_COLUMNS = ["roll", "pitch", "acc_x", "acc_y", "acc_z"]
+_RATE_COLUMNS = ["roll_rate", "pitch_rate", "roll_acc", "pitch_acc"]
+#: the deck-motion columns the model runs on (when the rate gyro's are there)
+DECK_INPUT_COLUMNS = _DECK_COLUMNS + _RATE_COLUMNS
 
 
 class ModelSettings(Protocol):
@@ -91,6 +101,10 @@ class PostureAnalysis:
     filter_order : int
     max_lag_s : float
         Largest lag searched for the cross-correlation peak, s.
+    lead_in_s : float
+        Start of the record left out of the comparison and the fit, s.
+    rates : bool
+        Whether ``phi'``, ``phi''`` came from the rate gyro.
     """
 
     body: BodyParams
@@ -104,12 +118,15 @@ class PostureAnalysis:
     filter: str = "ideal"
     filter_order: int = 4
     max_lag_s: float = 2.0
+    lead_in_s: float = 0.0
+    rates: bool = False
 
     def comparison_settings(self) -> dict[str, Any]:
         """How the lean was compared: band, filter, order and the lag window."""
         band = None if self.band_hz is None else [float(self.band_hz[0]), float(self.band_hz[1])]
         return {"band_hz": band, "filter": self.filter, "filter_order": self.filter_order,
-                "max_lag_s": self.max_lag_s}
+                "max_lag_s": self.max_lag_s, "lead_in_s": self.lead_in_s,
+                "deck_rates": "rate gyro" if self.rates else "differentiated angle"}
 
     def summary(self) -> dict[str, Any]:
         """Key figures for ``summary.json``: body, gains, observer, agreement and identified parameters."""
@@ -124,10 +141,10 @@ class PostureAnalysis:
         ident = self.identification
         if ident is not None:
             out["identification"] = {
-                "parameters": [{"name": k, "value": float(v), "sigma": float(ident.std.get(k, float("nan"))),
-                                "identifiable": k not in ident.not_identifiable} for k, v in ident.params.items()],
-                "rmse": float(ident.rmse), "fit_percent": float(ident.fit_percent), "success": bool(ident.success),
-                "not_identifiable": list(ident.not_identifiable)}
+                "parameters": ident.estimates(), "rmse": float(ident.rmse), "fit_percent": float(ident.fit_percent),
+                "success": bool(ident.success), "not_identifiable": list(ident.not_identifiable),
+                "lead_in_s": self.lead_in_s,
+                "sigma_inflation": {k: float(np.sqrt(v)) for k, v in ident.extra.get("n_over_n_eff", {}).items()}}
         return out
 
 
@@ -138,15 +155,20 @@ def _design(body: BodyParams, model: ModelSettings) -> ControllerDesign:
                              ff_kd_frac=model.ff_kd_frac)
 
 
+#: what the fit frees: the poles, the feed-forward and the reaction delay
+FIT_FREE = ("wn", "zeta", "ff_kp_frac", "ff_kd_frac", "delay_s")
+
+
 def _fit_settings(model: ModelSettings) -> tuple[dict[str, float], dict[str, float]]:
-    """Starting values and held values of the fit: the ``[model]`` settings, so the fit starts from the design."""
+    """Starting values and held values of the fit: the ``[model]`` settings, so the fit starts from the design
+    (the delay from ``[model].delay_s`` when it is set, else the default start)."""
     initial = {"wn": float(model.wn), "zeta": float(model.zeta), "ff_kp_frac": float(model.ff_kp_frac),
                "ff_kd_frac": float(model.ff_kd_frac)}
+    if model.delay_s > 0:
+        initial["delay_s"] = float(model.delay_s)
     fixed: dict[str, float] = {}
     if model.third_pole is not None:
         fixed["third_pole"] = -float(model.third_pole)
-    if model.delay_s > 0:
-        fixed["delay_s"] = float(model.delay_s)
     return initial, fixed
 
 
@@ -173,6 +195,7 @@ def analyse_posture(
     filter: str = "ideal",
     filter_order: int = 4,
     max_lag_s: float = 2.0,
+    lead_in_s: float = LEAD_IN_S,
 ) -> PostureAnalysis:
     """Simulate the model on a trial's deck motion; compare it with (and fit it to) the measured lean.
 
@@ -199,6 +222,9 @@ def analyse_posture(
         :func:`trialproc.filters.bandpass` method and Butterworth order.
     max_lag_s : float
         Lag window of the cross-correlation peak, s.
+    lead_in_s : float
+        Start of the record left out of the comparison and the fit, s (at
+        most a quarter of the record).
 
     Returns
     -------
@@ -212,23 +238,31 @@ def analyse_posture(
         The fit failed.
     """
     check_option("observer", model.observer, ("none", "roll", "lateral", "combined", "kalman"))
-    ok = np.isfinite(deck.data[_DECK_COLUMNS].to_numpy()).all(1)
-    inputs = sway_inputs(deck.replace(data=deck.data[ok]), facing=facing)
+    rates = all(c in deck.data for c in _RATE_COLUMNS)
+    ok = np.isfinite(deck.data[_DECK_COLUMNS + (_RATE_COLUMNS if rates else [])].to_numpy()).all(1)
+    # rows lost from the deck record (a jump in time) are interpolated onto the uniform grid the model needs;
+    # the stage states the share of such input (bridged_share)
+    inputs = prepare_inputs(sway_inputs(deck.replace(data=deck.data[ok]), facing=facing, rates=rates),
+                            resample=True)[3]
     design = _design(body, model)
     observer = None if model.observer == "none" else model.observer
     sim = simulate_posture(inputs, body, design, observer=observer, alpha_ref=model.alpha_ref,
                            delay_s=model.delay_s)
     band = None if band_hz is None else (float(band_hz[0]), float(band_hz[1]))
+    t = sim.t
+    span = float(t[-1] - t[0]) + float(np.median(np.diff(t)))  # the record's duration, n samples x step
+    lead = min(check_positive("lead_in_s", lead_in_s, strict=False), 0.25 * span)
     result = PostureAnalysis(body, design, model.observer, sim, band_hz=band, filter=filter,
-                             filter_order=filter_order, max_lag_s=max_lag_s)
+                             filter_order=filter_order, max_lag_s=max_lag_s, lead_in_s=lead, rates=rates)
     if measured_alpha is None:
         return result
-    t = sim.t
     y = _measured_on(t, measured_alpha, band, filter, filter_order)
+    y[t < t[0] + lead] = np.nan
     if int(np.isfinite(y).sum()) < 3:
         raise ParameterError("measured_alpha", "has fewer than 3 samples inside the simulated record")
     dt = float(np.median(np.diff(t)))
-    agreement = compare_signals(y, sim.outputs["alpha"], dt=dt, max_lag_s=max_lag_s)
+    model_alpha = np.where(t < t[0] + lead, np.nan, sim.outputs["alpha"])
+    agreement = compare_signals(y, model_alpha, dt=dt, max_lag_s=max_lag_s)
     cols = {"alpha_measured": y, "alpha_simulated": sim.outputs["alpha"]}
     ident = None
     if model.identify:
@@ -236,8 +270,8 @@ def analyse_posture(
         target = Stream.from_arrays(t[keep], {"alpha": y[keep]}, {"alpha": "rad"}, frame=inputs.frame,
                                     source="alpha band-passed")
         initial, fixed = _fit_settings(model)
-        ident = identify_posture(target, inputs, body, observer=observer, alpha_ref=model.alpha_ref,
-                                 initial=initial, fixed=fixed)
+        ident = identify_posture(target, inputs, body, free=FIT_FREE, observer=observer, alpha_ref=model.alpha_ref,
+                                 initial=initial, fixed=fixed, lead_in_s=lead)
         cols["alpha_identified"] = ident.simulation.outputs["alpha"]
     compared = Stream.from_arrays(t, cols, {k: COMPARED_UNITS[k] for k in cols}, frame=inputs.frame,
                                   source="posture:compared",

@@ -215,6 +215,9 @@ class MIIComparison:
         Largest time difference of a hit, s.
     meta : Mapping[str, Any]
         Anything else (the estimators making up a Graham MII).
+    observed_duration_s : float, optional
+        How long the subject was observed inside the record, s (the measured
+        lean's span within the motion's); default ``duration_s``.
     """
 
     duration_s: float
@@ -223,11 +226,13 @@ class MIIComparison:
     predicted: Mapping[str, PredictedEvents]
     match_window_s: float
     meta: Mapping[str, Any] = field(default_factory=dict)
+    observed_duration_s: float | None = None
 
     @property
     def observed_rate_per_min(self) -> float:
-        """Observed interruptions per minute."""
-        return 60.0 * len(self.observed_times) / self.duration_s
+        """Observed interruptions per minute of observation (0 without any)."""
+        d = self.duration_s if self.observed_duration_s is None else self.observed_duration_s
+        return 60.0 * len(self.observed_times) / d if d > 0 else 0.0
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-friendly form for ``summary.json`` and the report."""
@@ -237,6 +242,7 @@ class MIIComparison:
                 "source": self.observed_source,
                 "count": int(len(self.observed_times)),
                 "rate_per_min": self.observed_rate_per_min,
+                "duration_s": self.duration_s if self.observed_duration_s is None else self.observed_duration_s,
                 "times_s": [float(v) for v in self.observed_times],
             },
             "match_window_s": self.match_window_s,
@@ -292,10 +298,14 @@ def compare_mii(
     params : MIIParameters
         Subject and deck.
     observed_times : sequence of float, optional
-        Observed interruption times, s, trial clock. Either this or ``alpha``.
+        Observed interruption times, s, trial clock. Either this or ``alpha``;
+        times outside the motion's record are left out.
     alpha : Stream, optional
         Measured lean from the vertical, column ``alpha`` [rad]
-        (:func:`detect_interruptions` with its defaults).
+        (:func:`detect_interruptions` with its defaults), on the trial clock:
+        only its samples inside the motion's record count, and the observed
+        rate divides by the span they cover (the person's time in the trial,
+        not the deck's).
     gamma : Stream, optional
         Lean from the deck normal in the transverse plane, column ``gamma``
         [rad] (roll sense), for the Boccadamo prediction.
@@ -322,10 +332,12 @@ def compare_mii(
     t = motion.t
     duration = float(t[-1] - t[0])
     if alpha is not None:
-        obs = detect_interruptions(alpha.t, alpha.column("alpha"), min_separation_s=sep)
+        obs, observed_s = _observed_in(alpha, t, sep)
         source = "alpha"
     else:
         obs = np.sort(check_finite("observed_times", np.asarray(observed_times, dtype=np.float64).reshape(-1)))
+        obs = obs[(obs >= t[0]) & (obs <= t[-1])]
+        observed_s = duration
         source = "list"
     est = compute_estimators(motion, params=params, names=tuple(graham_estimators))
     thr = est.meta["thresholds"]
@@ -349,4 +361,15 @@ def compare_mii(
     for method, times in pred.items():
         h, fa, mi = _match(times, obs, match_window_s)
         out[method] = PredictedEvents(method, times, h, fa, mi, duration)
-    return MIIComparison(duration, obs, source, out, match_window_s, {"graham_estimators": list(graham_estimators)})
+    return MIIComparison(duration, obs, source, out, match_window_s, {"graham_estimators": list(graham_estimators)},
+                         observed_s)
+
+
+def _observed_in(alpha: Stream, t: NDArray[np.float64], sep: float) -> tuple[NDArray[np.float64], float]:
+    """Interruptions seen in the lean within the motion's record ``t``, and the span of the lean there, s."""
+    inside = (alpha.t >= t[0]) & (alpha.t <= t[-1])
+    ta, a = alpha.t[inside], alpha.column("alpha")[inside]
+    fin = np.flatnonzero(np.isfinite(a))
+    if fin.size < 2:
+        return np.zeros(0), 0.0
+    return detect_interruptions(ta, a, min_separation_s=sep), float(ta[fin[-1]] - ta[fin[0]])

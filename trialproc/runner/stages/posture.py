@@ -3,7 +3,8 @@ lean (thesis 4, 5.5.3); :func:`trialproc.posture.trial.analyse_posture` does the
 
 Writes ``streams/simulation`` (the ``[model]`` design), ``alpha_compared`` (the measured lean band-passed like
 the deck motion and the simulated one on common instants: what the agreement figures were computed from, for
-the report to draw) and, after a fit, ``simulation_identified``.
+the report to draw) and, after a fit, ``simulation_identified``. ``bridged_share`` in the summary: the share of
+the deck samples the model ran on that are bridged over lost input or missing (issue 17).
 """
 
 from __future__ import annotations
@@ -16,17 +17,19 @@ __all__ = ["posture_stage", "STAGES"]
 
 def posture_stage(ctx: StageContext) -> StageOutput:
     """Simulate the model on the deck motion at the ankle; compare with (and fit to) the measured alpha."""
+    from ...filters import unsound_share
     from ...io.streams import read_stream, write_stream
-    from ...posture.trial import analyse_posture
+    from ...posture.trial import DECK_INPUT_COLUMNS, analyse_posture
 
     m = ctx.manifest
     alpha = read_stream(ctx.file("angles", "alpha_measured")) if ctx.has("angles", "alpha_measured") else None
-    res = analyse_posture(read_stream(ctx.file("deck_motion", "ship_at_subject")), subject_body(ctx),
+    deck = read_stream(ctx.file("deck_motion", "ship_at_subject"))
+    res = analyse_posture(deck, subject_body(ctx),
                           facing=m.subject.facing, model=m.model, measured_alpha=alpha,
                           band_hz=m.processing.band_hz, filter=m.processing.filter,
                           filter_order=m.processing.filter_order)
     streams = m.out_dir / "streams"
-    out = StageOutput(summary=res.summary())
+    out = StageOutput(summary=res.summary() | {"bridged_share": unsound_share(deck, DECK_INPUT_COLUMNS)})
     out.files["simulation"] = write_stream(res.simulation.to_stream().replace(source="posture:design"),
                                            streams / "simulation.parquet")
     if res.compared is not None:
