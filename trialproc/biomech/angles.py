@@ -31,8 +31,8 @@ pendulum hypothesis stops holding.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -40,6 +40,7 @@ from numpy.typing import NDArray
 
 from .._check import check_finite, check_option, check_positive, check_shape
 from ..errors import ParameterError
+from ..filters import bridged_mask
 from ..types import Stream
 from .rotations import UP_IN_GLOBAL, R_from_euler_zyx, R_global_from_stream
 
@@ -58,6 +59,7 @@ __all__ = [
     "check_inverted_pendulum",
     "BodyAngles",
     "measure_body_angles",
+    "input_share",
 ]
 
 FACINGS = ("port", "starboard", "forward", "aft")
@@ -478,6 +480,9 @@ class BodyAngles:
         That constant angle (median of gamma's ``out_of_plane``); NaN without gamma.
     residual : AngleResidual or None
         ``alpha - (gamma + phi)`` at gamma's instants (needs alpha and gamma).
+    bridged_share : mapping of str to float
+        Per angle (``phi``, ``alpha``, ``gamma``): the share of its samples
+        that rest on bridged or missing input (:func:`input_share`).
     """
 
     facing: str
@@ -489,10 +494,13 @@ class BodyAngles:
     pendulum: PendulumCheck | None = None
     led_offset_rad: float = float("nan")
     residual: AngleResidual | None = None
+    bridged_share: Mapping[str, float] = field(default_factory=dict)
 
     def summary(self) -> dict[str, Any]:
         """Key figures for ``summary.json`` (rad, m, s)."""
         out: dict[str, Any] = {"facing": self.facing}
+        if any(v > 0 for v in self.bridged_share.values()):  # absent: no angle rests on bridged or missing input
+            out["bridged_share"] = dict(self.bridged_share)
         if self.subject_led is not None and self.n_led_points:
             led = self.subject_led
             out["subject_led"] = {"n": self.n_led_points, "t_first_s": float(led.t[0]), "t_last_s": float(led.t[-1])}
@@ -506,6 +514,42 @@ class BodyAngles:
         if self.residual is not None:
             out["alpha_gamma_phi"] = self.residual.to_dict()
         return out
+
+
+def input_share(source: Stream, values: Any) -> float:
+    """Share of a derived record's samples that rest on bridged or missing input.
+
+    Parameters
+    ----------
+    source : Stream
+        The input the record was computed from, sample by sample: its short
+        gaps bridged by a filter (``meta["filter"]["bridged"]``,
+        :func:`trialproc.filters.bridged_mask`) or before a derivative
+        (``meta["bridged_samples"]``), and its time gaps (steps of more than
+        1.5 median intervals: the samples they lack).
+    values : array_like, shape (len(source),)
+        The derived samples; non-finite ones are missing.
+
+    Returns
+    -------
+    float
+        (missing or bridged samples + samples the gaps lack) / (samples + samples the gaps lack); 0 when empty.
+    """
+    v = np.asarray(values, dtype=np.float64)
+    if v.shape != (len(source),):
+        raise ParameterError("values", f"must have one value per sample of the source ({len(source)}), got {v.shape}")
+    if not len(source):
+        return 0.0
+    bad = ~np.isfinite(v) | bridged_mask(source)
+    idx = source.meta.get("bridged_samples")
+    if idx:
+        bad[np.asarray(idx, dtype=np.intp)] = True
+    lacking = 0
+    if len(source) > 2:
+        step = np.diff(source.t)
+        dt = float(np.median(step))
+        lacking = int(np.sum(np.maximum(np.rint(step[step > 1.5 * dt] / dt) - 1, 0)))
+    return float((np.count_nonzero(bad) + lacking) / (len(source) + lacking))
 
 
 def _ship_heading_alpha(person_imu: Stream, deck: Stream, *, facing: str,
@@ -572,16 +616,18 @@ def measure_body_angles(
     phi = Stream.from_arrays(deck.t, {"phi": phi_from_ship_attitude(deck.column("roll"), deck.column("pitch"),
                                                                     facing=facing)}, {"phi": "rad"},
                              frame=f"sway:{facing}", source="angles:phi")
+    shares = {"phi": input_share(deck, phi.column("phi"))}
     alpha = None
     if person_imu is not None:
         R_bs = None if R_body_from_sensor is None else np.asarray(R_body_from_sensor, dtype=np.float64)
         alpha = _ship_heading_alpha(person_imu, deck, facing=facing, R_body_from_sensor=R_bs)
+        shares["alpha"] = input_share(person_imu, alpha.column("alpha"))
     if led_points is None:
-        return BodyAngles(facing, phi, alpha)
+        return BodyAngles(facing, phi, alpha, bridged_share=shares)
     ankle = np.asarray(ankle_m, dtype=np.float64)
     sel = subject_led_segment(led_points, ankle)
     if sel.sum() < min_led_points:
-        return BodyAngles(facing, phi, alpha, n_led_points=0)
+        return BodyAngles(facing, phi, alpha, n_led_points=0, bridged_share=shares)
     led = led_points.replace(data=led_points.data[sel])
     gamma = gamma_from_led(led.select(["x", "y", "z"]), tuple(float(v) for v in ankle), facing=facing)
     gamma = gamma.replace(source="angles:gamma")
@@ -598,7 +644,8 @@ def measure_body_angles(
         f = np.interp(gamma.t, phi.t, phi.column("phi"), left=np.nan, right=np.nan)
         ok = np.isfinite(a) & np.isfinite(f)
         residual = check_alpha_gamma_phi(a[ok], gamma.column("gamma")[ok], f[ok])
-    return BodyAngles(facing, phi, alpha, gamma, led, int(sel.sum()), pend, offset, residual)
+    shares["gamma"] = input_share(led, gamma.column("gamma"))
+    return BodyAngles(facing, phi, alpha, gamma, led, int(sel.sum()), pend, offset, residual, shares)
 
 
 def _check_rotation(name: str, R: Any) -> NDArray[np.float64]:

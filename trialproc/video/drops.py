@@ -40,7 +40,8 @@ from numpy.typing import NDArray
 from ..errors import ParameterError
 from .led import FLAG_LOST, LedTrack
 
-__all__ = ["FrameDrop", "DropRepair", "find_frame_drops", "repair_frame_drops", "frame_period", "input_share"]
+__all__ = ["FrameDrop", "DropRepair", "find_frame_drops", "repair_frame_drops", "frame_period", "input_share",
+           "damaged_at"]
 
 log = logging.getLogger(__name__)
 
@@ -125,6 +126,41 @@ def input_share(track: LedTrack, *, missing_frames: int = 0, uncertain_share: fl
         return 0.0
     bridged = int(np.count_nonzero(track.flags & FLAG_LOST))
     return float((bridged + 2 * missing_frames + uncertain_share * len(track)) / n)
+
+
+def damaged_at(t_fields: Any, flags: Any, t: Any) -> NDArray[np.bool_]:
+    """Per instant ``t``: does a camera's LED measurement there rest on bridged or missing input?
+
+    True where the camera's nearest field is an LED dropout bridged inside an
+    on period (``FLAG_LOST``) or ``t`` falls into a gap of its fields (lost
+    frames: a step of more than 1.5 field periods), inside the track's span.
+
+    Parameters
+    ----------
+    t_fields : array_like, shape (n,)
+        The track's field instants, s (any clock, increasing).
+    flags : array_like, shape (n,)
+        The track's ``FLAG_*`` bits.
+    t : array_like, shape (m,)
+        Instants on the same clock, s.
+
+    Returns
+    -------
+    ndarray of bool, shape (m,)
+    """
+    tf = np.asarray(t_fields, dtype=np.float64)
+    fl = np.asarray(flags).astype(np.int64)
+    tt = np.asarray(t, dtype=np.float64)
+    out = np.zeros(tt.size, dtype=bool)
+    if tf.size < 3:
+        return out
+    step = np.diff(tf)
+    period = float(np.median(step))
+    j = np.clip(np.searchsorted(tf, tt), 1, tf.size - 1)
+    nearest = np.where(tt - tf[j - 1] <= tf[j] - tt, j - 1, j)
+    out |= (fl[nearest] & FLAG_LOST) != 0
+    out |= (step[j - 1] > 1.5 * period) & (tt > tf[j - 1] + 0.75 * period) & (tt < tf[j] - 0.75 * period)
+    return out
 
 
 def _events(track: LedTrack) -> tuple[NDArray[np.float64], NDArray[np.int8]]:

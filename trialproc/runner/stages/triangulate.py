@@ -3,10 +3,14 @@
 Reads the LED tracks (stage ``sync``), the intrinsics (stage ``interior``) and
 the poses, clock refinement and a posteriori sigma of ``orientation.json``
 (stage ``orientation``), and triangulates every instant seen by two or more
-cameras (:func:`trialproc.photogrammetry.exterior.led_points`).
+cameras (:func:`trialproc.photogrammetry.exterior.led_points`). Its summary's
+``bridged_share`` is the share of the points for which a camera's LED field was
+a bridged dropout or lost (:func:`trialproc.video.drops.damaged_at`).
 """
 
 from __future__ import annotations
+
+import numpy as np
 
 from ...manifest import Manifest
 from ..stage import Stage, StageContext, StageOutput
@@ -20,6 +24,7 @@ def triangulate_stage(ctx: StageContext) -> StageOutput:
     from ...io.orientation_json import read_orientation
     from ...io.streams import read_stream, write_stream
     from ...photogrammetry.exterior import led_points
+    from ...video.drops import damaged_at
 
     m = ctx.manifest
     ids = [c.id for c in m.cameras]
@@ -28,7 +33,10 @@ def triangulate_stage(ctx: StageContext) -> StageOutput:
     orient = read_orientation(ctx.file("orientation", "orientation"))
     pts = led_points(tracks, models, [orient.poses[c] for c in ids], orient.clock_shifts, sigma_px=orient.sigma0_px)
     path = write_stream(pts.stream, m.out_dir / "streams" / "points3d_led.parquet")
-    return StageOutput({"points3d_led": path}, {"n_points": pts.n_points, "median_sigma_m": pts.median_sigma_m})
+    damaged = [damaged_at(s.t, s.column("flags"), pts.stream.t) for s in tracks.values() if "flags" in s.data]
+    share = float(np.logical_or.reduce(damaged).mean()) if damaged and pts.n_points else 0.0
+    return StageOutput({"points3d_led": path}, {"n_points": pts.n_points, "median_sigma_m": pts.median_sigma_m,
+                                                "bridged_share": share})
 
 
 def _two_cameras(m: Manifest) -> str | None:
