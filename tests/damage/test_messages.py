@@ -91,3 +91,23 @@ def test_numerical_warnings_of_a_stage_go_to_the_log_not_stderr(tmp_path: Path, 
 def test_other_warnings_pass_on() -> None:
     with pytest.warns(DeprecationWarning, match="old"), runtime_warnings_logged("here"):
         warnings.warn("old", DeprecationWarning, stacklevel=1)
+
+
+def _singular(ctx: StageContext) -> StageOutput:
+    np.linalg.svd(np.full((3, 3), np.nan))  # LAPACK does not converge on NaN
+    return StageOutput()
+
+
+def test_a_solver_that_does_not_converge_is_one_line_not_a_traceback(tmp_path: Path,
+                                                                      capsys: pytest.CaptureFixture[str]) -> None:
+    from trialproc.errors import ProcessingError
+
+    (tmp_path / "ship.txt").write_text("x")
+    (tmp_path / "trial.toml").write_text('[trial]\nid = "s"\ndate = 2010-06-12\n[subject]\nmass_kg = 70\n'
+                                         'height_m = 1.7\n[[imu]]\nid = "ship"\nfile = "ship.txt"\n')
+    table = {"solve": Stage("solve", _singular)}
+    with pytest.raises(ProcessingError, match=r"^stage solve failed: a linear-algebra solution did not converge "
+                                              r"\(SVD did not converge\), its input is degenerate or holds "
+                                              r"non-finite values .*; earlier outputs are intact, resume with "
+                                              r"'trialproc process .* --from solve'$"):
+        run_pipeline(load_manifest(tmp_path), Pipeline("p", ("solve",)), table=table)

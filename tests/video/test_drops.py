@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -112,3 +114,44 @@ def test_frame_period_needs_three_fields() -> None:
     short = LedTrack(t.t_device[:2], t.parity[:2], t.x[:2], t.y[:2], t.intensity[:2], t.on[:2], t.flags[:2])
     with pytest.raises(ParameterError, match="track: needs at least 3 fields to tell its frame rate, got 2"):
         frame_period(short)
+
+
+def _drop_frames(src: Path, dst: Path, first: int, n: int) -> None:
+    """Remux ``src`` without frames first .. first + n - 1, every later frame stamped one slot on: constant rate."""
+    import av
+
+    with av.open(str(src)) as ic, av.open(str(dst), "w", format="avi") as oc:
+        ist = ic.streams.video[0]
+        ost = oc.add_stream_from_template(ist)
+        j = 0
+        for i, pkt in enumerate(p for p in ic.demux(ist) if p.size):
+            if first <= i < first + n:
+                continue
+            pkt.stream, pkt.pts, pkt.dts = ost, j, j
+            oc.mux(pkt)
+            j += 1
+
+
+@pytest.mark.slow
+def test_the_sample_trial_with_ten_frames_lost_in_a_constant_rate_avi(tmp_path: Path) -> None:
+    import json
+    import shutil
+
+    from trialproc.cli import main
+
+    sample = Path(__file__).resolve().parents[2] / "sample_data" / "tiny-trial"
+    trial = tmp_path / "trial"
+    shutil.copytree(sample, trial, ignore=shutil.ignore_patterns("out"))
+    _drop_frames(sample / "video" / "cam2.avi", trial / "video" / "cam2.avi", 300, 10)
+    assert main(["process", str(trial), "--quiet"]) == 0
+    s = json.loads((trial / "out" / "summary.json").read_text())
+    cam2 = s["video_leds"]["cameras"]["cam2"]
+    assert cam2["dropped_frames"] == 10 and cam2["damage"]["video"]["kinds"]["dropped_frame"]["count"] == 10
+    (drop,) = cam2["frame_drops"]
+    assert drop["located_by"] == "led_motion" and drop["after_s"] == pytest.approx(11.98)  # frame 299's 2nd field
+    truth = json.loads((sample / "truth" / "clocks.json").read_text())["clocks"]["cam2"]
+    est = s["sync"]["clocks"]["cam2"]
+    t = np.linspace(1.0, 22.0, 8)
+    err = est["offset_s"] + est["rate"] * (t - truth["offset_s"]) / truth["rate"] - t
+    assert np.abs(err).max() < 0.005  # on the trial clock within a quarter field, as undamaged
+    assert s["orientation"]["any_camera_moved"] is False
