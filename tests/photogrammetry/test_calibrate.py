@@ -61,14 +61,12 @@ def test_matches_opencv_reference_calibration(chess_views) -> None:  # noqa: ANN
 
 def test_too_large_subpix_window_is_lowered_and_named(chess_images) -> None:  # noqa: ANN001
     # OpenCV's samples/data/left_intrinsics.yml used an 11 px half window; left02's 21 px squares allow 9
-    views = [detect_target(img, rows=6, cols=9, square_m=0.025, subpix_window=11, label=n) for n, img in chess_images]
-    clamped = [(v.label, v.subpix_window) for v in views if v is not None and v.window_clamped]
-    assert clamped == [("left02.jpg", 9)]
-    res = calibrate_camera([v for v in views if v is not None])
-    assert res.rejected == [] and res.rms_px < 0.25  # lowered, left02 no longer spoils the set
-    assert res.failed_gates == ["subpix_window: the sub-pixel window asked for is larger than the squares allow in "
-                                "1 view(s) (left02.jpg); it was lowered there - give a smaller --subpix-window or "
-                                "leave it to be chosen"]
+    # (the calibration refused for it: test_calib_gates.py)
+    images = dict(chess_images)
+    v2 = detect_target(images["left02.jpg"], square_m=0.025, subpix_window=11, label="left02.jpg")
+    v1 = detect_target(images["left01.jpg"], square_m=0.025, subpix_window=11, label="left01.jpg")
+    assert v2 is not None and v2.window_clamped and v2.subpix_window == 9 and 21 < v2.square_px < 22
+    assert v1 is not None and not v1.window_clamped and v1.subpix_window == 11
 
 
 def test_no_target_found_and_too_few_views(chess_images) -> None:  # noqa: ANN001

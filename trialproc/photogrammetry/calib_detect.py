@@ -1,8 +1,9 @@
 """Finding a calibration target in one image, and refusing views that would spoil a calibration.
 
 A chessboard is searched with OpenCV's sector-based detector
-(``findChessboardCornersSB``) first and, when it fails, with the classic one
-(``findChessboardCorners``); either way the corners are then refined with
+(``findChessboardCornersSB``, on a copy scaled to at most ``SB_MAX_SIDE`` px)
+first and, when it fails, with the classic one (``findChessboardCorners``);
+either way the corners are then refined on the full image with
 ``cornerSubPix`` in a half window ``w`` chosen from the board's own size in
 the image:
 
@@ -12,8 +13,11 @@ the image:
   the next corner of the board and pulls the estimate towards it (OpenCV's
   ``left02.jpg``, 21 px squares, is spoiled by ``w = 11``);
 * the automatic window is OpenCV's own choice for its calibration test,
-  ``w = 5`` (an 11 x 11 px window), lowered to the neighbourhood bound on
-  small squares. A window the user asks for that the squares do not allow is
+  ``w = 5`` (an 11 x 11 px window), or 1.5 edge widths (see below) where the
+  edges are wider, so the window spans the edge's transition and flat
+  ground on both sides (OpenCV's photographs upscaled 2.5 times, edges 5.4
+  px wide: ``w = 5`` leaves corners 1.8 px off, ``w = 9`` 0.5 px); then
+  lowered to the neighbourhood bound on small squares. A window the user asks for that the squares do not allow is
   clamped to the bound and the view says so (``window_clamped``), which the
   quality gates report.
 
@@ -51,6 +55,7 @@ __all__ = [
     "refusal",
     "square_px",
     "window_bound",
+    "auto_window",
     "edge_width_px",
     "comb_ratio",
 ]
@@ -59,6 +64,9 @@ Array = NDArray[np.float64]
 
 #: cornerSubPix half window when none is asked for (OpenCV's calibration test)
 DEFAULT_SUBPIX_WINDOW = 5
+#: the sector-based detector searches a copy scaled to at most this many px on its longer side (its time
+#: grows with the pixel count: about 0.5 s for 640 x 480); the corners are then refined on the full image
+SB_MAX_SIDE = 1024
 #: a view whose sharpest edges are wider than this (px, 10-90 %) is refused as blurred
 MAX_EDGE_PX = 4.0
 #: a view whose row-wise over column-wise second difference exceeds this is refused as combed
@@ -113,6 +121,13 @@ def window_bound(square: float) -> int:
     return max(int(np.floor(square / 2.0)) - 1, 1)
 
 
+def auto_window(edge_px: float) -> int:
+    """The half window chosen when none is asked for: 5, or 1.5 edge widths where the edges are wider."""
+    if not np.isfinite(edge_px):
+        return DEFAULT_SUBPIX_WINDOW
+    return max(DEFAULT_SUBPIX_WINDOW, int(np.ceil(1.5 * edge_px)))
+
+
 def _roi(img: NDArray[Any], pts: Array) -> NDArray[np.float64]:
     x0, y0 = np.floor(pts.min(axis=0)).astype(int)
     x1, y1 = np.ceil(pts.max(axis=0)).astype(int)
@@ -145,9 +160,12 @@ def comb_ratio(img: NDArray[Any], pts: Array) -> float:
 def _chessboard(img: NDArray[np.uint8], rows: int, cols: int) -> tuple[Array, str] | None:
     import cv2
 
-    ok, c = cv2.findChessboardCornersSB(img, (cols, rows), flags=cv2.CALIB_CB_NORMALIZE_IMAGE)
+    scale = min(1.0, SB_MAX_SIDE / max(img.shape))
+    small = img if scale == 1.0 else cv2.resize(img, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+    ok, c = cv2.findChessboardCornersSB(small, (cols, rows), flags=cv2.CALIB_CB_NORMALIZE_IMAGE)
     if ok:
-        return np.asarray(c, dtype=np.float64).reshape(-1, 2), "sb"
+        pts = (np.asarray(c, dtype=np.float64).reshape(-1, 2) + 0.5) / scale - 0.5  # pixel centres at integers
+        return pts, "sb"
     ok, c = cv2.findChessboardCorners(img, (cols, rows))
     if ok:
         return np.asarray(c, dtype=np.float64).reshape(-1, 2), "classic"
@@ -159,7 +177,7 @@ def _refine(img: NDArray[np.uint8], pts: Array, asked: int | None) -> tuple[Arra
 
     s = square_px(pts)
     bound = window_bound(s)
-    want = DEFAULT_SUBPIX_WINDOW if asked is None else int(asked)
+    want = auto_window(edge_width_px(img, pts)) if asked is None else int(asked)
     w = min(want, bound)
     crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 30, 0.1)  # OpenCV's own calibration test
     c = cv2.cornerSubPix(img, pts.astype(np.float32).reshape(-1, 1, 2), (w, w), (-1, -1), crit)
