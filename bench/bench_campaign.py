@@ -3,26 +3,29 @@
 The trials are written once with trialproc.synth into bench/_work/campaign/
 (reused on later runs with the same settings). Every measured run uses
 ``force=True``, so every stage of every trial runs again; the serial run in
-this process is the reference of the speed ratios. The outputs of every mode
-are compared by content hash with the serial run's (streams/*.parquet and
-out/*.json).
+this process is the reference of the speed ratios. First every mode runs once
+untimed (the warm-up: imports done, Dask workers started and trialproc
+imported in them, as on a long-lived cluster) and its outputs are compared by
+content hash with the serial run's (streams/*.parquet and out/*.json); then
+the modes are timed alternated.
 
-Run: ``.venv/bin/python bench/bench_campaign.py`` (``--trials 6 --duration 60``;
-``--cameras`` for trials with three small 320x240 cameras).
+Run: ``python3 dev.py bench bench_campaign`` (``--trials 4 --duration 20 --rounds 3``;
+``--all-modes`` adds one local process and one Dask worker; ``--cameras`` for
+trials with three small 320x240 cameras).
 """
 
 from __future__ import annotations
 
-import argparse
 import hashlib
 import json
-import os
 import shutil
 import sys
-import time
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 from pathlib import Path
+from typing import Any
+
+import _harness as h
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -69,65 +72,57 @@ def fingerprint(root: Path) -> dict[str, str]:
     return out
 
 
-def timed(root: Path, **kw: object) -> tuple[float, float, list]:
-    trials = find_trials(root)
-    c0 = os.times()
-    t0 = time.perf_counter()
-    outcomes = run_campaign(trials, force=True, **kw)  # type: ignore[arg-type]
-    wall = time.perf_counter() - t0
-    c1 = os.times()
-    bad = [o.error for o in outcomes if not o.ok]
+def run(root: Path, kw: dict[str, Any]) -> None:
+    """One campaign, every stage forced; a failed trial stops the benchmark."""
+    bad = [o.error for o in run_campaign(find_trials(root), force=True, **kw) if not o.ok]
     if bad:
         raise SystemExit(f"campaign failed: {bad}")
-    return wall, (c1.user - c0.user) + (c1.system - c0.system), outcomes
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--trials", type=int, default=6)
-    ap.add_argument("--duration", type=float, default=60.0, help="seconds of each trial (>= 20)")
+    ap = h.options(__doc__, warmup=0)
+    ap.add_argument("--trials", type=int, default=4)
+    ap.add_argument("--duration", type=float, default=20.0, help="seconds of each trial (>= 20)")
     ap.add_argument("--cameras", action="store_true", help="three 320x240 cameras per trial")
     ap.add_argument("--no-dask", action="store_true")
+    ap.add_argument("--all-modes", action="store_true", help="also one local process and one Dask worker")
     a = ap.parse_args()
     root = prepare(a.trials, a.duration, a.cameras)
-    load0 = os.getloadavg()[0]
-    run_campaign(find_trials(root), mode="serial")  # warm: every cache filled, imports done in this process
-    rows = []
-    wall, cpu, _ = timed(root, mode="serial", camera_jobs=1)
-    ref, ref_print = wall, fingerprint(root)
-    rows.append(("serial (this process)", 1, wall, cpu, True))
-    modes: list[tuple[str, int, dict[str, object]]] = [
-        ("local processes", 1, {"mode": "processes", "jobs": 1}),
-        ("local processes", 2, {"mode": "processes", "jobs": 2}),
-    ]
+    modes: dict[str, dict[str, Any]] = {"serial (this process)": {"mode": "serial", "camera_jobs": 1}}
+    for w in (1, 2) if a.all_modes else (2,):
+        modes[f"local processes x{w}"] = {"mode": "processes", "jobs": w}
     clusters = []
     if not a.no_dask:
         from distributed import LocalCluster
 
-        for w in (1, 2):
+        for w in (1, 2) if a.all_modes else (2,):
             c = LocalCluster(n_workers=w, threads_per_worker=1, processes=True, dashboard_address=":0",
                              silence_logs=40)
             clusters.append(c)
-            modes.append(("dask LocalCluster", w, {"mode": "dask", "scheduler": c.scheduler_address}))
-    for label, w, kw in modes:
-        if kw["mode"] == "dask":  # one unmeasured run: workers import trialproc once, as on a long-lived cluster
-            run_campaign(find_trials(root), **kw)  # type: ignore[arg-type]
-        wall, cpu, _ = timed(root, **kw)
+            modes[f"Dask LocalCluster x{w}"] = {"mode": "dask", "scheduler": c.scheduler_address}
+    same = {}
+    ref: dict[str, str] = {}
+    for label, kw in modes.items():  # the warm-up, and the check that every mode writes the same outputs
+        run(root, kw)
+        ref = ref or fingerprint(root)
         now = fingerprint(root)
-        diff = sorted(k for k in set(now) | set(ref_print) if now.get(k) != ref_print.get(k))
-        if diff:
-            print(f"{label} x{w}: outputs differ from the serial run: {diff[:5]}", file=sys.stderr)
-        rows.append((label, w, wall, cpu, not diff))
+        same[label] = not sorted(k for k in set(now) | set(ref) if now.get(k) != ref.get(k))
+    cases = [h.call(label, lambda kw=kw: run(root, kw)) for label, kw in modes.items()]
+    kind = "with three 320x240 cameras" if a.cameras else "IMU-only"
+    rep = h.Report("bench_campaign", f"campaign of {a.trials} synthetic {a.duration:g} s trials ({kind}), every "
+                                     "stage rerun")
+    rep.add_runs(h.alternate(cases, rounds=a.rounds, warmup=a.warmup))
     for c in clusters:
         c.close()
-    load1 = os.getloadavg()[0]
-    n = a.trials
-    kind = "with three 320x240 cameras" if a.cameras else "IMU-only"
-    print(f"\ncampaign of {n} synthetic trials ({a.duration:g} s, {kind}); every stage rerun (force)")
-    print(f"{os.cpu_count()} cores; load average {load0:.1f} at start, {load1:.1f} at end (other work on the machine)")
-    print(f"{'mode':<24}{'workers':>8}{'wall s':>9}{'trials/min':>12}{'vs serial':>11}{'same outputs':>14}")
-    for label, w, wall, _cpu, same in rows:
-        print(f"{label:<24}{w:>8}{wall:>9.1f}{60 * n / wall:>12.1f}{ref / wall:>10.2f}x{'yes' if same else 'NO':>14}")
+    rep.extra["same outputs as the serial run"] = same
+    serial = "serial (this process)"
+    others = [k for k in modes if k != serial]
+    rep.row(f"campaign of {a.trials} {kind} {a.duration:g} s trials, every stage",
+            "; ".join(f"{k} {h.fmt_s(rep.stats(k), digits=1)} ({h.fmt_ratio(rep.ratio(serial, k), unit='x faster')})"
+                      for k in others) + f"; outputs identical in every mode: {all(same.values())}",
+            f"serial in-process run {h.fmt_s(rep.stats(serial), digits=1)}", "(see trialproc column)",
+            f"python3 dev.py bench bench_campaign --trials {a.trials} --duration {a.duration:g}")
+    rep.finish()
 
 
 if __name__ == "__main__":

@@ -18,15 +18,11 @@ Run: ``python3 dev.py bench bench_posture`` (``--rounds N``).
 
 from __future__ import annotations
 
-import argparse
-
 import _harness as h
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--rounds", type=int, default=9)
-    a = ap.parse_args()
+    a = h.options(__doc__, rounds=9).parse_args()
 
     import control
     import numpy as np
@@ -68,7 +64,7 @@ def main() -> None:
     ]
     rep = h.Report("bench_posture", f"posture simulation, {t.size} samples, {loop.A.shape[0]} states, "
                                     f"python-control {control.__version__}")
-    rep.add_runs(h.alternate(cases, rounds=a.rounds))
+    rep.add_runs(h.alternate(cases, rounds=a.rounds, warmup=a.warmup))
     rep.extra["max_abs_alpha_difference_rel"] = err
     core = rep.cases["trialproc run_linear"]["wall_s"]
     api = rep.cases["trialproc simulate_posture (whole call)"]["wall_s"]

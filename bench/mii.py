@@ -1,22 +1,24 @@
 """MII benchmark: time-domain counts against Rice's frequency-domain rate, and counting speed.
 
-Run: .venv/bin/python bench/mii.py
+Run: ``python3 dev.py bench mii`` (``--records 24 --rounds 3``)
 
-1. Accuracy. For 24 independent one-hour records of Gaussian deck motion (sum
+1. Accuracy. For 24 (``--records``) independent one-hour records of Gaussian deck motion (sum
    of random-phase sinusoids from a Pierson-Moskowitz sea through fixed
    transfer functions), the z-score (counted - predicted) / sqrt(predicted)
    of each estimator's up-crossings: a correct pair of implementations gives
    mean ~0 and spread ~1 (a little more for clustered narrow-band crossings).
-2. Speed. ``count_mii`` (all 12 estimators) on one hour at 50 Hz, against a
-   plain per-sample Python loop doing the same arithmetic, measured in the
-   same run; and ``predict_rates`` for one sea state.
+2. Speed. ``count_mii`` (all 12 estimators) on one hour at 50 Hz, alternated
+   with a plain per-sample Python loop doing the same arithmetic on a 2-min
+   excerpt (its time scaled by 30 to the hour; it counts the same events);
+   and ``predict_rates`` for one sea state.
 """
 
 from __future__ import annotations
 
 import math
-import time
+from typing import Any
 
+import _harness as h
 import numpy as np
 
 from trialproc.types import Stream
@@ -69,10 +71,10 @@ def _naive_count(motion: Stream, params: mii.MIIParameters) -> dict[str, int]:
     return counts
 
 
-def main() -> None:
+def _accuracy(rep: h.Report, records: int) -> None:
     params = mii.MIIParameters(height_m=1.0)
     z: dict[str, list[float]] = {n: [] for n in NAMES}
-    for seed in range(24):
+    for seed in range(records):
         motion, w, S, raos = _sea(np.random.default_rng(seed), 3600.0, 10.0)
         for n in NAMES:
             p = params if n.startswith("tipping") else mii.MIIParameters(height_m=1.0, mu_s=0.45)
@@ -80,36 +82,44 @@ def main() -> None:
             pred = mii.rate_from_spectrum(w, mii.estimator_spectrum_from_raos(n, w, raos, S, params=p), got.threshold)
             expected = pred * 3600.0
             z[n].append((got.count - expected) / math.sqrt(expected))
-    print("accuracy: 24 one-hour records, z = (counted - Rice) / sqrt(Rice)")
-    print(f"{'estimator':<20}{'mean z':>9}{'std z':>9}{'|z|<3':>8}")
-    for n, v in z.items():
-        a = np.asarray(v)
-        print(f"{n:<20}{a.mean():>9.2f}{a.std(ddof=1):>9.2f}{np.mean(np.abs(a) < 3):>8.0%}")
+    stats = {n: {"mean_z": float(np.mean(v)), "std_z": float(np.std(v, ddof=1)),
+                 "share_abs_z_below_3": float(np.mean(np.abs(v) < 3))} for n, v in z.items()}
+    rep.extra["accuracy z (counted - Rice) / sqrt(Rice)"] = stats
+    rep.row(f"MII counts against Rice's rate, {records} one-hour records",
+            "; ".join(f"{n} z {v['mean_z']:+.2f} +- {v['std_z']:.2f}" for n, v in stats.items()),
+            "Rice's up-crossing rate from the spectrum (z mean 0, spread about 1 if both are right)", "(accuracy)",
+            "python3 dev.py bench mii")
 
+
+def _speed(rep: h.Report, a: Any) -> None:
+    params = mii.MIIParameters(height_m=1.0)
     motion, w, S, raos = _sea(np.random.default_rng(99), 3600.0, 50.0)
-    t0 = time.perf_counter()
-    reps = 5
-    for _ in range(reps):
-        res = mii.count_mii(motion, params=params, min_separation_s=0.0)
-    t_ours = (time.perf_counter() - t0) / reps
     short = motion.replace(data=motion.data.iloc[: 50 * 120])  # 2 min for the slow reference
-    t0 = time.perf_counter()
     ref = _naive_count(short, params)
-    t_ref = (time.perf_counter() - t0) * 30.0  # scaled to one hour
     ours_short = mii.count_mii(short, params=params, min_separation_s=0.0)
     same = all(ref[n] == ours_short.estimators[n].count for n in mii.ESTIMATORS)
     H = np.zeros((len(w), 6), dtype=complex)
-    t0 = time.perf_counter()
-    mii.predict_rates(w[1:4000], H[1:4000] + 0.1, S[1:4000], params=params, position_m=[0, 0, 0])
-    t_fd = time.perf_counter() - t0
-    print()
-    print("speed: one hour at 50 Hz (180 000 samples), 12 estimators")
-    print(f"{'method':<34}{'seconds':>10}{'ratio':>8}")
-    print(f"{'count_mii (numpy)':<34}{t_ours:>10.3f}{1.0:>8.1f}")
-    print(f"{'per-sample Python loop (reference)':<34}{t_ref:>10.2f}{t_ref / t_ours:>8.0f}")
-    print(f"{'predict_rates, 4000 frequencies':<34}{t_fd:>10.4f}{'':>8}")
-    total = sum(e.count for e in res.estimators.values())
-    print(f"reference counts identical on the 2-min excerpt: {same}; events in the hour: {total}")
+    cases = [h.call("count_mii, 1 h", lambda: mii.count_mii(motion, params=params, min_separation_s=0.0)),
+             h.call("per-sample Python loop, 2 min", lambda: _naive_count(short, params)),
+             h.call("predict_rates, 4000 frequencies", lambda: mii.predict_rates(
+                 w[1:4000], H[1:4000] + 0.1, S[1:4000], params=params, position_m=[0, 0, 0]))]
+    rep.add_runs(h.alternate(cases, rounds=a.rounds, warmup=a.warmup))
+    ours, loop = rep.stats("count_mii, 1 h"), rep.stats("per-sample Python loop, 2 min")
+    rep.extra["reference counts identical on the 2-min excerpt"] = same
+    rep.row("MII counting, 1 h at 50 Hz, 12 estimators", h.fmt_s(ours, digits=3),
+            f"per-sample Python loop {30 * loop.median:.1f} s for the hour (2 min timed, x 30; same counts: {same})",
+            f"{30 * loop.min / ours.min:.0f} / {30 * loop.median / ours.median:.0f} x faster",
+            "python3 dev.py bench mii")
+
+
+def main() -> None:
+    ap = h.options(__doc__)
+    ap.add_argument("--records", type=int, default=24, help="one-hour records for the accuracy test")
+    a = ap.parse_args()
+    rep = h.Report("mii", "MII counting: accuracy against Rice's rate, speed against a per-sample loop")
+    _accuracy(rep, a.records)
+    _speed(rep, a)
+    rep.finish()
 
 
 if __name__ == "__main__":

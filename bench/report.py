@@ -1,6 +1,6 @@
 """Benchmark: the validation report of a 90 s trial - build time and size against plain matplotlib SVG.
 
-Run: ``.venv/bin/python bench/report.py``
+Run: ``python3 dev.py bench report`` (``--rounds N``)
 
 Workload: the time-series figures of a 90 s trial at 100 Hz (ship motion before
 and after the band-pass, five channels; measured and simulated alpha with the
@@ -10,16 +10,17 @@ ship roll; alpha against gamma + phi; LED intensity of three cameras at
 draws the same panels with plain matplotlib (every sample, default SVG
 settings: glyphs as paths), the way a report without those measures would.
 The whole report (every section, inputs as the stages write them) is timed
-too. Both run in this process, one after the other, best of 3.
+too. Both run in this process, alternated.
 """
 
 from __future__ import annotations
 
 import io
 import math
-import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
+from typing import Any
 
+import _harness as h
 import numpy as np
 
 from trialproc.report.figures import Line, Panel, panels_svg
@@ -64,16 +65,7 @@ def _reference_svg(panels: Sequence[Panel], columns: int) -> str:
     return buf.getvalue()
 
 
-def _best(fn: Callable[[], object], n: int = 3) -> tuple[float, object]:
-    best, out = float("inf"), None
-    for _ in range(n):
-        t0 = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
-
-
-def _full_report() -> tuple[float, int]:
+def _full_report() -> Any:
     """Every section of a 90 s trial (hand-made inputs shaped like the stages' outputs)."""
     from trialproc.report.build import ReportInputs, build_report
     from trialproc.report.html import render_html
@@ -96,24 +88,37 @@ def _full_report() -> tuple[float, int]:
                                                 source="bench")}
     summary = {"deck_motion": {"band_hz": [0.05, 2.0], "filter": "ideal"}}
     inputs = ReportInputs("bench", summary, streams, {"trial": {"id": "bench"}})
-    sec, doc = _best(lambda: render_html(build_report(inputs)), n=2)
-    return sec, len(str(doc).encode())
+    return lambda: render_html(build_report(inputs))
 
 
 def main() -> None:
+    a = h.options(__doc__).parse_args()
     groups = _panels(np.random.default_rng(3))
     cols = (2, 1, 1)
-    t_ours, ours = _best(lambda: [panels_svg(g, columns=c) for g, c in zip(groups, cols, strict=True)])
-    t_ref, ref = _best(lambda: [_reference_svg(g, c) for g, c in zip(groups, cols, strict=True)])
-    size_ours = sum(len(s.encode()) for s in ours)  # type: ignore[union-attr]
-    size_ref = sum(len(s.encode()) for s in ref)  # type: ignore[union-attr]
-    t_full, size_full = _full_report()
-    print(f"report figures of a {DURATION_S:.0f} s trial at {RATE_HZ:.0f} Hz (best of 3)")
-    print(f"{'renderer':<34}{'time [s]':>10}{'SVG [kB]':>12}")
-    print(f"{'trialproc panels_svg':<34}{t_ours:>10.2f}{size_ours / 1e3:>12.0f}")
-    print(f"{'plain matplotlib SVG (reference)':<34}{t_ref:>10.2f}{size_ref / 1e3:>12.0f}")
-    print(f"{'ratio reference / trialproc':<34}{t_ref / t_ours:>10.2f}{size_ref / size_ours:>12.1f}")
-    print(f"whole report (ship + sway sections): {t_full:.2f} s, {size_full / 1e3:.0f} kB")
+
+    def ours() -> list[str]:
+        return [panels_svg(g, columns=c) for g, c in zip(groups, cols, strict=True)]
+
+    def reference() -> list[str]:
+        return [_reference_svg(g, c) for g, c in zip(groups, cols, strict=True)]
+
+    full = _full_report()
+    rep = h.Report("report", f"report figures of a {DURATION_S:.0f} s trial at {RATE_HZ:.0f} Hz against plain "
+                             "matplotlib")
+    rep.add_runs(h.alternate([h.call("trialproc panels_svg", ours), h.call("plain matplotlib SVG", reference),
+                              h.call("trialproc whole report", full)], rounds=a.rounds, warmup=a.warmup))
+    size_ours = sum(len(s.encode()) for s in ours())
+    size_ref = sum(len(s.encode()) for s in reference())
+    size_full = len(str(full()).encode())
+    rep.extra.update({"svg_kb": size_ours / 1e3, "reference_svg_kb": size_ref / 1e3, "report_kb": size_full / 1e3})
+    rep.row(f"report figures, {DURATION_S:.0f} s trial at {RATE_HZ:.0f} Hz",
+            f"{h.fmt_s(rep.stats('trialproc panels_svg'))}, SVG {size_ours / 1e3:.0f} kB; whole report "
+            f"{h.fmt_s(rep.stats('trialproc whole report'))}, {size_full / 1e3:.0f} kB",
+            f"plain matplotlib SVG of every sample {h.fmt_s(rep.stats('plain matplotlib SVG'))}, "
+            f"{size_ref / 1e3:.0f} kB",
+            h.fmt_ratio(rep.ratio("trialproc panels_svg", "plain matplotlib SVG"), unit="x matplotlib's time") +
+            f"; SVG {size_ref / size_ours:.1f} x smaller", "python3 dev.py bench report")
+    rep.finish()
 
 
 if __name__ == "__main__":

@@ -1,21 +1,23 @@
 """Static capture: accuracy against synthetic truth and speed against OpenCV's SimpleBlobDetector.
 
 Renders a synthetic static capture (three cameras, 21 markers, 18 mm discs on
-45 mm patches) at several resolutions, then measures
+45 mm patches) at several resolutions (rendering is setup, outside the timing),
+then measures
 
 * detection: centre error of trialproc's ``detect_markers`` and of OpenCV's
   ``SimpleBlobDetector`` (dark blobs, the same size range) against the true
-  projections, and their speed ratio measured in the same run;
+  projections, and their time on the same images, alternated;
 * the whole chain (detect, match, triangulate, label): 3D marker error and the
   CoM height error against ``estimate_com`` of the true markers.
 
-Run: ``.venv/bin/python bench/static_capture.py``
+Run: ``python3 dev.py bench static_capture`` (``--sizes 640x360 960x540 1920x1080 --rounds 3``)
 """
 
 from __future__ import annotations
 
-import time
+from typing import Any
 
+import _harness as h
 import cv2
 import numpy as np
 
@@ -50,53 +52,68 @@ def _match_error(found: np.ndarray, truth: np.ndarray) -> tuple[float, int]:
     return float(np.sqrt(np.mean(best[ok] ** 2))) if ok.any() else float("nan"), int(ok.sum())
 
 
-def run(width: int, height: int) -> dict[str, float]:
+def _errors(found: list[np.ndarray], truths: list[np.ndarray]) -> tuple[float, float]:
+    """Mean centre error (px) and share of the true markers found, over the images."""
+    errs, n = [], 0
+    for f, t in zip(found, truths, strict=True):
+        e, k = _match_error(f.reshape(-1, 2), t)
+        errs.append(e)
+        n += k
+    return float(np.nanmean(errs)), n / sum(len(t) for t in truths)
+
+
+def run(rep: h.Report, width: int, height: int, a: Any) -> None:
     trial = generate_trial(SynthConfig(seed=3, duration_s=16.0, width=width, height=height))
     cap = render_static_capture(trial, seconds=N_FRAMES * 0.04, seed=5)
     ids = [c.id for c in trial.cameras]
     frames = list(zip(*[list(cap.videos[c]) for c in ids], strict=True))
+    images = [img for images in frames for img in images]
+    truths = [project(cap.markers[f], cam.model, cam.pose) for f in range(len(frames)) for cam in trial.cameras]
     blob = _blob_detector(24.0)
-    t_ours = t_cv = 0.0
-    err_ours, err_cv, n_ours, n_cv = [], [], 0, 0
-    for f, images in enumerate(frames):
-        for cam, img in zip(trial.cameras, images, strict=True):
-            truth = project(cap.markers[f], cam.model, cam.pose)
-            t0 = time.perf_counter()
-            d = detect_markers(img)
-            t1 = time.perf_counter()
-            kp = blob.detect(img)
-            t2 = time.perf_counter()
-            t_ours += t1 - t0
-            t_cv += t2 - t1
-            e, n = _match_error(d, truth)
-            err_ours.append(e)
-            n_ours += n
-            e, n = _match_error(np.array([k.pt for k in kp]).reshape(-1, 2), truth)
-            err_cv.append(e)
-            n_cv += n
-    t0 = time.perf_counter()
-    res = reconstruct_static_capture(frames, [c.model for c in trial.cameras], [c.pose for c in trial.cameras],
-                                     height_m=trial.config.subject_height_m, facing=trial.config.facing)
-    t_chain = time.perf_counter() - t0
+
+    def ours() -> list[np.ndarray]:
+        return [detect_markers(img) for img in images]
+
+    def opencv() -> list[np.ndarray]:
+        return [np.array([k.pt for k in blob.detect(img)]) for img in images]
+
+    def chain() -> Any:
+        return reconstruct_static_capture(frames, [c.model for c in trial.cameras], [c.pose for c in trial.cameras],
+                                          height_m=trial.config.subject_height_m, facing=trial.config.facing)
+
+    size = f"{width}x{height}"
+    rep.add_runs(h.alternate([h.call("trialproc detect_markers", ours), h.call("OpenCV SimpleBlobDetector", opencv),
+                              h.call("trialproc whole chain", chain)], rounds=a.rounds, warmup=a.warmup), group=size)
+    (e_ours, f_ours), (e_cv, f_cv) = _errors(ours(), truths), _errors(opencv(), truths)
+    res = chain()
     err3 = np.linalg.norm(res.markers - cap.markers, axis=2)
     h_est = summarise_static_com(estimate_com(res.markers), res.markers).com_m[2]
     h_true = summarise_static_com(estimate_com(cap.markers), cap.markers).com_m[2]
-    n_all = 21 * 3 * len(frames)
-    return {"size": f"{width}x{height}", "det_rms_px": float(np.nanmean(err_ours)), "det_found": n_ours / n_all,
-            "cv_rms_px": float(np.nanmean(err_cv)), "cv_found": n_cv / n_all, "speed_ratio": t_cv / t_ours,
-            "ms_per_image": 1e3 * t_ours / (3 * len(frames)), "chain_ms_per_frame": 1e3 * t_chain / len(frames),
-            "err3d_rms_mm": 1e3 * float(np.sqrt(np.nanmean(err3**2))), "err3d_max_mm": 1e3 * float(np.nanmax(err3)),
-            "com_height_err_mm": 1e3 * abs(h_est - h_true), "missing": len(res.missing())}
+    rep.extra[size] = {"det_rms_px": e_ours, "det_found": f_ours, "cv_rms_px": e_cv, "cv_found": f_cv,
+                       "err3d_rms_mm": 1e3 * float(np.sqrt(np.nanmean(err3**2))),
+                       "err3d_max_mm": 1e3 * float(np.nanmax(err3)), "com_height_err_mm": 1e3 * abs(h_est - h_true),
+                       "missing": len(res.missing())}
+    per = 1e3 / len(images)
+    rep.row(f"static-capture marker centres, {size}, {len(images)} images",
+            f"{e_ours:.3f} px error, {100 * f_ours:.0f} % found, "
+            f"{h.fmt_s(rep.stats(f'{size}: trialproc detect_markers'), scale=per, unit='ms', digits=1)} per image; "
+            f"chain 3D error {rep.extra[size]['err3d_rms_mm']:.2f} mm RMS, CoM height "
+            f"{rep.extra[size]['com_height_err_mm']:.2f} mm",
+            f"OpenCV `SimpleBlobDetector` {e_cv:.3f} px, {100 * f_cv:.0f} % found, "
+            f"{h.fmt_s(rep.stats(f'{size}: OpenCV SimpleBlobDetector'), scale=per, unit='ms', digits=1)} per image",
+            h.fmt_ratio(rep.ratio(f"{size}: trialproc detect_markers", f"{size}: OpenCV SimpleBlobDetector"),
+                        unit="x OpenCV's time"), "python3 dev.py bench static_capture")
 
 
 def main() -> None:
-    cols = ("size", "det_rms_px", "det_found", "cv_rms_px", "cv_found", "speed_ratio", "ms_per_image",
-            "chain_ms_per_frame", "err3d_rms_mm", "err3d_max_mm", "com_height_err_mm", "missing")
-    print(" | ".join(cols))
-    for w, h in ((640, 360), (960, 540), (1920, 1080)):
-        r = run(w, h)
-        print(" | ".join(f"{r[c]:.3f}" if isinstance(r[c], float) else str(r[c]) for c in cols))
-    print("speed_ratio = SimpleBlobDetector time / detect_markers time on the same images (> 1: ours faster)")
+    ap = h.options(__doc__)
+    ap.add_argument("--sizes", nargs="+", default=["640x360", "960x540", "1920x1080"])
+    a = ap.parse_args()
+    rep = h.Report("static_capture", "static-capture markers against OpenCV's SimpleBlobDetector and the truth")
+    for size in a.sizes:
+        w, hh = (int(v) for v in size.split("x"))
+        run(rep, w, hh, a)
+    rep.finish()
 
 
 if __name__ == "__main__":

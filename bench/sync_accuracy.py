@@ -15,7 +15,11 @@ and the LED switch instants each camera measured (its device clock mapped by
 the true clock) against the timeline's: the switch LED and the sync LED, on
 and off (the wand and the subject's LED are not switched in view).
 
-Run: ``.venv/bin/python bench/sync_accuracy.py`` (``--seeds 3 5 7 11 13 17 --duration 20``).
+Each trial is processed once (a cached result is reused: the outputs do not
+depend on the machine); the errors go to ``bench/results/sync_accuracy.json``
+through the benchmark harness, with the README rows.
+
+Run: ``python3 dev.py bench sync_accuracy`` (``--seeds 3 5 7 11 13 17 --duration 20``).
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ import json
 import sys
 from pathlib import Path
 
+import _harness as h
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -92,18 +97,23 @@ def main() -> int:
     rows = []
     for seed in args.seeds:
         trial = _trial(seed, work, args.duration)
-        if trialproc_main(["process", str(trial), "--quiet"]) != 0:
+        if trialproc_main(["--quiet", "process", str(trial)]) != 0:
             print(f"seed {seed}: processing failed", file=sys.stderr)
             return 1
         e = _errors(trial, args.duration)
         e["LED switch instant"] = _led_event_errors(trial, args.duration)
         rows.append(e)
         print(f"seed {seed:3d}: " + "  ".join(f"{k} {1e3 * np.sqrt(np.mean(v**2)):5.2f} ms" for k, v in e.items()))
-    print("\nRMS over all seeds (ms):")
-    for k in rows[0]:
-        allv = np.concatenate([r[k] for r in rows])
-        print(f"  {k:14s} {1e3 * np.sqrt(np.mean(allv**2)):5.2f}   worst trial "
-              f"{max(1e3 * np.sqrt(np.mean(r[k] ** 2)) for r in rows):5.2f}")
+    rep = h.Report("sync_accuracy" if args.duration == 20.0 else f"sync_accuracy_{args.duration:g}s",
+                   f"clock errors against the truth, {len(args.seeds)} synthetic {args.duration:g} s trials")
+    rms = {k: 1e3 * float(np.sqrt(np.mean(np.concatenate([r[k] for r in rows]) ** 2))) for k in rows[0]}
+    worst = {k: max(1e3 * float(np.sqrt(np.mean(r[k] ** 2))) for r in rows) for k in rows[0]}
+    rep.extra.update({"seeds": args.seeds, "rms_ms": rms, "worst_trial_rms_ms": worst})
+    rep.row(f"clock accuracy, {len(args.seeds)} synthetic {args.duration:g} s trials (three 640x360 cameras)",
+            "RMS " + ", ".join(f"{k} {v:.2f} ms (worst trial {worst[k]:.2f})" for k, v in rms.items()),
+            "truth of each trial", "(accuracy)",
+            f"python3 dev.py bench sync_accuracy --duration {args.duration:g} --seeds {' '.join(map(str, args.seeds))}")
+    rep.finish()
     return 0
 
 
