@@ -352,15 +352,92 @@ def build_inputs(rng: np.random.Generator, *, duration_s: float = 30.0, rate_hz:
         d: {"offset_s": -0.5 + 0.01 * k, "rate": 1.0 + 2e-5 * k, "offset_sigma_s": sync_sigma_s * (0.5 + 0.25 * k),
             "rate_sigma": 1e-6, "events": [{"t_device": o + 0.5, "t_trial": o} for o in onsets]}
         for k, d in enumerate(("ship", "person", *CAMERAS))}}
+    ankle = np.array([2.0, -0.1, 0.9])
+    cam_pos = {"cam1": [4.3, 1.6, 3.0], "cam2": [4.1, -2.2, 2.9], "cam3": [0.2, -2.4, 3.1]}
     orientation = {"sigma0_px": 0.41, "reprojection_rms_px": 0.38, "n_points": 4200, "n_outliers": 12, "cameras": {
-        c: {"R_ship_from_camera": np.eye(3).tolist(), "position_m": [1.0 + k, 2.0, 2.1],
-            "position_sigma_m": [0.002, 0.003, 0.001], "rotation_sigma_rad": [0.001, 0.002, 0.001]}
-        for k, c in enumerate(CAMERAS)}}
+        c: {"R_ship_from_camera": look_at(cam_pos[c], ankle + [0.0, 0.0, 1.0]).tolist(), "position_m": cam_pos[c],
+            "position_sigma_m": [0.002, 0.003, 0.001], "rotation_sigma_rad": [0.001, 0.002, 0.001],
+            "intrinsics": {"fx": 1650.0, "fy": 1652.0, "cx": 960.0, "cy": 540.0, "width": 1920, "height": 1080}}
+        for c in CAMERAS}}
     manifest = {"trial": {"id": "handmade", "date": "2010-06-12", "notes": "made in the test"},
-                "subject": {"mass_kg": 77.3, "height_m": 1.754, "facing": "port"},
+                "subject": {"mass_kg": 77.3, "height_m": 1.754, "facing": "port", "ankle_position_m": ankle.tolist()},
                 "ship": {"name": "San Gaetano", "length_m": 16.3},
-                "imu": [{"id": "ship"}, {"id": "person"}], "camera": [{"id": c} for c in CAMERAS]}
-    return ReportInputs("handmade", summary, streams, manifest, sync, orientation, "test")
+                "imu": [{"id": "ship", "position_m": [1.1, 0.35, 0.9]}, {"id": "person"}],
+                "camera": [{"id": c} for c in CAMERAS],
+                "model": {"wn": 2.02, "zeta": 1.06, "ff_kp_frac": 0.3, "ff_kd_frac": 0.95},
+                "orientation": {"reference_points": [{"name": "switch", "position_m": [1.5, -0.55, 2.1]},
+                                                     {"name": "sync", "position_m": [2.6, 0.7, 2.45]}]}}
+    static_com = _static_capture(streams, rng, ankle)
+    _add_sway_outputs(streams, summary, t, alpha_meas, tv, rng)
+    provenance = {"inputs": {"trial.toml": {"sha256": "ab" * 32, "bytes": 2146}},
+                  "versions": {"trialproc": "test", "numpy": np.__version__},
+                  "parameters": {"processing": {"band_hz": [0.05, 2.0], "filter": "ideal"}, "pipeline": "onboard"}}
+    return ReportInputs("handmade", summary, streams, manifest, sync, orientation, "test", static_com=static_com,
+                        provenance=provenance)
+
+
+def look_at(position: Any, target: Any) -> np.ndarray:
+    """``R_ship_from_camera`` of a camera at ``position`` looking at ``target`` (image x right, y down, z ahead)."""
+    z = np.asarray(target, dtype=float) - np.asarray(position, dtype=float)
+    z /= np.linalg.norm(z)
+    x = np.cross(z, [0.0, 0.0, 1.0])
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(z, x), z])
+
+
+#: markers of the hand-made static capture: (name, offset from the ankles' midpoint, m: along y, x, z)
+_MARKERS = (("l_ankle", -0.1, 0.0, 0.07), ("r_ankle", 0.1, 0.0, 0.07), ("l_knee", -0.1, 0.0, 0.5),
+            ("r_knee", 0.1, 0.0, 0.5), ("l_hip", -0.12, 0.0, 0.92), ("r_hip", 0.12, 0.0, 0.92),
+            ("l_shoulder", -0.2, 0.0, 1.45), ("r_shoulder", 0.2, 0.0, 1.45), ("c7", 0.0, -0.05, 1.5),
+            ("l_ear", -0.07, 0.0, 1.6), ("r_ear", 0.07, 0.0, 1.6))
+
+
+def _static_capture(streams: dict[str, Any], rng: np.random.Generator, ankle: np.ndarray) -> dict[str, Any]:
+    """The static_markers stream and static_com.json of a subject standing at ``ankle`` facing port; the LED
+    points the triangulate stage writes (points3d_led) about the subject."""
+    tf = np.arange(0.0, 2.0, 0.04)
+    cols, units = {}, {}
+    for name, lat, fwd, up in _MARKERS:
+        for a, v in zip("xyz", (ankle[0] + lat, ankle[1] + fwd, ankle[2] - 0.07 + up), strict=True):
+            cols[f"{name}_{a}"] = v + 0.002 * rng.standard_normal(len(tf))
+            units[f"{name}_{a}"] = "m"
+    streams["static_markers"] = _stream(tf, cols, units, "static_markers")
+    led = ankle + [0.5, 0.3, 1.2] + 0.4 * rng.standard_normal((200, 3))
+    streams["points3d_led"] = _stream(np.linspace(0, 20, 200), {a: led[:, j] for j, a in enumerate("xyz")},
+                                      dict.fromkeys("xyz", "m"), "points3d_led")
+    com = [float(ankle[0]), float(ankle[1]), float(ankle[2] + 0.97)]
+    return {"com_m": com, "com_height_m": 1.03, "com_height_above_ankles_m": 0.97, "label_fit_rms_m": 0.009,
+            "n_frames": len(tf), "n_valid_frames": len(tf), "missing_markers": {}}
+
+
+def _add_sway_outputs(streams: dict[str, Any], summary: dict[str, Any], t: np.ndarray, alpha: np.ndarray,
+                      tv: np.ndarray, rng: np.random.Generator) -> None:
+    """What the angles, posture and mii stages add: the CoM point in the sway plane (gamma_video's inplane_m,
+    oop_m), the body and the designed gains, the observed and predicted interruptions."""
+    from trialproc.posture import anthropometry
+    from trialproc.posture.design import design_controller
+
+    g = streams["gamma_video"]
+    h = 0.97
+    inplane = h * np.sin(g.column("gamma"))
+    oop = 0.12 + 0.002 * rng.standard_normal(len(tv))
+    streams["gamma_video"] = _stream(tv, {"gamma": g.column("gamma"), "inplane_m": inplane, "oop_m": oop,
+                                          "height_m": h + 0 * tv},
+                                     {"gamma": "rad", "inplane_m": "m", "oop_m": "m", "height_m": "m"}, "gamma_video")
+    body = anthropometry(77.3, 1.754)
+    d = design_controller(body, wn=2.02, zeta=1.06)
+    summary["posture"]["body"] = body.to_dict()
+    summary["posture"]["gains"] = {"K_P": d.K_P, "K_D": d.K_D, "K_I": d.K_I, "K_Pff": d.K_Pff, "K_Dff": d.K_Dff}
+    from trialproc.validation.mii_compare import detect_interruptions
+
+    obs = detect_interruptions(t, alpha)
+    summary["mii"]["comparison"] = {
+        "duration_s": float(t[-1] - t[0]), "match_window_s": 2.0,
+        "observed": {"source": "alpha", "count": len(obs), "rate_per_min": 60 * len(obs) / float(t[-1]),
+                     "times_s": obs.tolist()},
+        "predicted": {"graham": {"count": 1, "rate_per_min": 0.4, "hits": 1, "misses": max(0, len(obs) - 1),
+                                 "false_alarms": 0, "times_s": [float(obs[0]) if len(obs) else 5.0]}}}
+
 
 
 @pytest.fixture(scope="session")

@@ -16,11 +16,13 @@ from trialproc.report.figures import Line, Panel, panels_svg
 from trialproc.report.html import render_html
 
 EXPECTED_FIGURES = {
-    "fig-imu-steps", "fig-led", "fig-sync-residuals", "fig-residuals", "fig-alpha-gamma", "fig-imu-video-acc",
+    "fig-imu-steps", "fig-led", "fig-sync-timeline", "fig-residuals", "fig-alpha-gamma", "fig-imu-video-acc",
     "fig-imu-video-euler", "fig-ship-ts", "fig-ship-psd", "fig-alpha", "fig-alpha-xcorr", "fig-alpha-freq", "fig-mii",
+    "fig-deck-plan", "fig-static", "fig-com-path", "fig-mii-lean",
 }
-EXPECTED_SECTIONS = ["Trial summary", "Data quality", "Synchronisation", "Camera orientation", "IMU against video",
-                     "Ship motion", "Measured against simulated sway", "Motion Induced Interruptions"]
+EXPECTED_SECTIONS = ["Trial summary", "Set-up and subject", "Data quality", "Synchronisation", "Camera orientation",
+                     "IMU against video", "Ship motion", "Measured against simulated sway",
+                     "Motion Induced Interruptions", "Provenance"]
 
 
 def _table(section, first_col: str):
@@ -130,7 +132,7 @@ def test_sync_verdict_grades_the_offset_uncertainty_against_one_field(make_input
     assert f"{format_value(1e3 * sigma_s, 3)} ms" in sec.paragraphs[0]
     events = _table(sec, "device")  # the clocks table comes first
     assert set(events) == {"ship", "person", "cam1", "cam2", "cam3"}
-    assert [f.id for f in sec.figures] == ["fig-sync-residuals"]
+    assert [f.id for f in sec.figures] == ["fig-sync-timeline"]
     checks = {c[0]: c for c in assess_trial(r)}
     assert checks["clock offsets known to"][2] == verdict
 
@@ -176,7 +178,8 @@ def test_imu_video_verdict_against_the_mtx_accuracy(full_inputs):
 
 def test_imu_video_figure_shows_alpha_against_gamma_plus_phi(full_report):
     sec = _section(full_report, "IMU against video")
-    assert [f.id for f in sec.figures] == ["fig-alpha-gamma", "fig-imu-video-acc", "fig-imu-video-euler"]
+    assert [f.id for f in sec.figures] == ["fig-alpha-gamma", "fig-com-path", "fig-imu-video-acc",
+                                           "fig-imu-video-euler"]
     plate = _table(sec, "channel")
     assert set(plate) == {"acc_x", "acc_y", "acc_z", "roll", "pitch", "yaw"}
     assert plate["roll"][4] == "deg" and plate["acc_x"][4] == "m/s^2"
@@ -411,7 +414,7 @@ def test_event_residuals_are_the_sync_stages():
     sec = quality.build_sync_section(r)
     rows = [t for t in sec.tables if t.columns[0] == "device" and "event" in t.columns][0].rows
     # an event the stage gave no residual shows none: the report does not map it through the clocks itself
-    assert [row[-1] for row in rows] == ["n/a", "4"] and [f.id for f in sec.figures] == ["fig-sync-residuals"]
+    assert [row[-1] for row in rows] == ["n/a", "4"] and [f.id for f in sec.figures] == ["fig-sync-timeline"]
 
 
 def test_summary_lists_the_stages_by_name_whatever_the_run_order(full_inputs):
@@ -454,10 +457,11 @@ def test_spectra_units_and_the_window_actually_used(full_inputs):
     sec = motion.build_ship_section(full_inputs)  # 90 s at 100 Hz: 60 s windows
     psd = next(f for f in sec.figures if f.id == "fig-ship-psd")
     assert "PSD acc_y [(m/s^2)^2/Hz]" in _svg_texts(psd.svg) and "PSD roll [deg^2/Hz]" in _svg_texts(psd.svg)
-    assert "Hann windows of 60 s, at most 60 s or the whole record" in psd.caption
+    assert "Hann windows of 60 s, half overlapping" in psd.caption and "whole" not in psd.caption
     short = {k: s.replace(data=s.data.iloc[:2400]) if k.startswith("ship_") else s
              for k, s in full_inputs.streams.items()}
     psd = next(f for f in motion.build_ship_section(dataclasses.replace(full_inputs, streams=short)).figures
                if f.id == "fig-ship-psd")
     n = len(short["ship_at_subject"])
-    assert f"Hann windows of {format_value(n * 0.01, 3)} s," in psd.caption and "60 s windows" not in psd.caption
+    assert f"one Hann window over the whole {format_value(n * 0.01, 3)} s record, shorter than 60 s" in psd.caption
+    assert "windows of 60 s" not in psd.caption

@@ -66,7 +66,7 @@ def test_report_of_an_out_without_a_generation_is_refused(trial_dir, full_inputs
     # built anyway on request, from out/ alone
     assert main(["report", str(trial_dir), "--allow-mixed"]) == 0
     doc = (out / "report.html").read_text()
-    for fid in ("fig-ship-ts", "fig-ship-psd", "fig-alpha", "fig-alpha-xcorr", "fig-alpha-freq", "fig-sync-residuals"):
+    for fid in ("fig-ship-ts", "fig-ship-psd", "fig-alpha", "fig-alpha-xcorr", "fig-alpha-freq", "fig-sync-timeline"):
         assert f'id="{fid}"' in doc
     # the orientation summary is there but no residual stream: the section stands without its figure
     assert 'id="camera-orientation"' in doc and 'id="fig-residuals"' not in doc

@@ -29,6 +29,8 @@ __all__ = [
     "sample_step",
     "resample_onto",
     "ordered",
+    "BRIDGED_WARN_SHARE",
+    "bridged_check",
 ]
 
 #: rad -> deg, for the page only (inside everything is SI)
@@ -57,6 +59,12 @@ class ReportInputs:
         ``out/orientation.json`` (DESIGN.md schema).
     version : str
         trialproc version for the footer.
+    static_com : Mapping, optional
+        ``out/static_com.json`` (the static capture: markers, CoM).
+    provenance : Mapping, optional
+        What the page rests on: ``inputs`` (trial path -> ``sha256``, ``bytes``), ``versions`` (package ->
+        version), ``parameters`` (the manifest's settings by section); made by
+        :func:`trialproc.io.report_inputs.read_report_inputs`.
     """
 
     trial_id: str
@@ -66,6 +74,8 @@ class ReportInputs:
     sync: Mapping[str, Any] | None = None
     orientation: Mapping[str, Any] | None = None
     version: str = ""
+    static_com: Mapping[str, Any] | None = None
+    provenance: Mapping[str, Any] | None = None
 
 
 def format_value(v: Any, nd: int = 4) -> str:
@@ -145,3 +155,21 @@ def resample_onto(t: NDArray[np.float64], s: Stream, column: str) -> NDArray[np.
     if ok.sum() < 2:
         return np.full(len(t), np.nan)
     return np.asarray(np.interp(t, s.t[ok], y[ok], left=np.nan, right=np.nan), dtype=np.float64)
+
+
+#: share of a stage's output resting on bridged or missing input above which its section warns (1 %: a
+#: project threshold; a gap of a few samples bridged linearly changes a sway record of minutes by less)
+BRIDGED_WARN_SHARE = 0.01
+
+
+def bridged_check(r: ReportInputs, stage: str) -> tuple[str, str] | None:
+    """The verdict on ``summary[stage]["bridged_share"]`` and the sentence that states it, or None if not given.
+
+    ``ok`` up to :data:`BRIDGED_WARN_SHARE`, ``warn`` above it.
+    """
+    share = (r.summary.get(stage) or {}).get("bridged_share")
+    if share is None or not math.isfinite(float(share)):
+        return None
+    status = "warn" if float(share) > BRIDGED_WARN_SHARE else "ok"
+    return status, (f"{format_value(100 * float(share), 3)} % of the {stage} stage's output rests on bridged or "
+                    f"missing input (warn above {format_value(100 * BRIDGED_WARN_SHARE)} %).")

@@ -16,7 +16,10 @@ from ._common import DEG, ReportInputs, format_value, grade, worst_status
 from .cameras import MTX_DYNAMIC_ACCURACY_RAD, build_imu_video_section, build_orientation_section
 from .html import Cell, Link, ReportData, Section, Table, render_html
 from .motion import build_alpha_section, build_mii_section, build_ship_section, mii_verdict
+from .provenance import build_provenance_section
 from .quality import FIELD_S, build_quality_section, build_sync_section
+from .setup import build_setup_section
+from .sway import FIT_OK_PERCENT, fit_verdict
 
 __all__ = ["ReportInputs", "build_report", "render_report", "build_summary_section", "assess_trial",
            "SECTION_BUILDERS"]
@@ -77,9 +80,9 @@ def _model_check(r: ReportInputs) -> list[str] | None:
     a = (r.summary.get("posture") or {}).get("agreement") or {}
     if a.get("fit_percent") is None:
         return None
-    return ["simulated against measured sway", f"fit {format_value(a['fit_percent'], 3)} %, r "
-            f"{format_value(a.get('correlation'), 3)}, lag {format_value(a.get('lag_s'), 3)} s", "info",
-            "Measured against simulated sway"]
+    return ["simulated against measured sway", f"fit {format_value(a['fit_percent'], 3)} % (ok from "
+            f"{format_value(FIT_OK_PERCENT)} %), r {format_value(a.get('correlation'), 3)}, lag "
+            f"{format_value(a.get('lag_s'), 3)} s", fit_verdict(a)[0], "Measured against simulated sway"]
 
 
 def _mii_check(r: ReportInputs) -> list[str] | None:
@@ -102,8 +105,9 @@ def assess_trial(r: ReportInputs) -> list[list[str]]:
     (ok up to 1 px, warn up to 2 px), camera stability (fail if one moved), IMU
     against video (ok up to the MTx dynamic accuracy, 2 deg RMS, thesis Table
     5.4, warn up to twice that), the MII rate (:func:`trialproc.report.motion.mii_verdict`:
-    ok up to STANAG 4154's 1/min, fail from Graham's severe level, 3/min). The
-    model fit is shown, not judged. The last cell of a row is the title of the
+    ok up to STANAG 4154's 1/min, fail from Graham's severe level, 3/min), the
+    designed model's normalised fit (:func:`trialproc.report.sway.fit_verdict`: ok
+    from 50 %, fail below 0 %). The last cell of a row is the title of the
     section that shows the check.
     """
     return [row for check in _CHECKS if (row := check(r)) is not None]
@@ -178,8 +182,8 @@ def build_summary_section(r: ReportInputs, sections: Sequence[Section] | None = 
 
 #: section builders in page order
 SECTION_BUILDERS: tuple[Callable[[ReportInputs], Section | None], ...] = (
-    build_summary_section, build_quality_section, build_sync_section, build_orientation_section,
-    build_imu_video_section, build_ship_section, build_alpha_section, build_mii_section,
+    build_summary_section, build_setup_section, build_quality_section, build_sync_section, build_orientation_section,
+    build_imu_video_section, build_ship_section, build_alpha_section, build_mii_section, build_provenance_section,
 )
 
 

@@ -14,7 +14,17 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.ndimage import median_filter
 
-from ._common import DEG, ReportInputs, camera_streams, format_value, grade, ordered, resample_onto, worst_status
+from ._common import (
+    DEG,
+    ReportInputs,
+    bridged_check,
+    camera_streams,
+    format_value,
+    grade,
+    ordered,
+    resample_onto,
+    worst_status,
+)
 from .figures import Line, Panel, panels_svg
 from .html import Figure, Section, Table
 
@@ -174,6 +184,34 @@ def _alpha_gamma_figure(r: ReportInputs) -> Figure | None:
                   "overlap; the difference should stay within the MTx accuracy without a trend.", "fig-alpha-gamma")
 
 
+def _com_path_figure(r: ReportInputs) -> Figure | None:
+    """The CoM point's path in the sway plane and across it (thesis Figures 5.16, 5.18), from ``gamma_video``."""
+    g = r.streams.get("gamma_video")
+    if g is None or not {"inplane_m", "oop_m"} <= set(g.data.columns):
+        return None
+    ap, ml = g.column("inplane_m"), g.column("oop_m")
+    ok = np.isfinite(ap) & np.isfinite(ml)
+    if ok.sum() < 3:
+        return None
+    ap_mm, ml_mm = 1e3 * (ap - np.mean(ap[ok])), 1e3 * (ml - np.mean(ml[ok]))
+    panels = [Panel([Line(ml_mm[ok], ap_mm[ok], "CoM path")], "across the sway plane [mm]",
+                    "in the sway plane, along the lean [mm]", title="2-D path (cf. Figure 5.16)", equal_aspect=True),
+              Panel([Line(g.t, ml_mm, "out-of-plane component")], "trial time [s]",
+                    "out of the sway plane [mm]", title="out-of-plane component (cf. Figure 5.18)",
+                    hlines=((0.0, ""),))]
+    pend = (r.summary.get("angles") or {}).get("pendulum") or {}
+    extent = float(np.ptp(ml[ok]))
+    return Figure(panels_svg(panels, columns=2, panel_height_in=3.0),
+                  "The subject LED at CoM height, ankle to LED resolved along the lean direction and the sway axis "
+                  "(stream gamma_video, inplane_m and oop_m), from the ankles the manifest gives: left its 2-D path "
+                  "about its mean, mm; right the component out of the sway plane over time about its mean "
+                  f"({format_value(1e3 * float(np.mean(ml[ok])), 3)} mm, the LED's offset from the ankles), mm "
+                  "(peak to peak "
+                  f"{format_value(1e3 * extent, 3)} mm; largest out-of-plane lean "
+                  f"{format_value(DEG * float(pend.get('max_out_of_plane_rad', float('nan'))), 3)} deg). A growing "
+                  "out-of-plane component means the planar inverted pendulum stops holding.", "fig-com-path")
+
+
 def _plate_figures(s: Any) -> list[Figure]:
     t = s.t
     acc = [Panel([Line(t, s.column(f"acc_{a}_video"), "video"), Line(t, s.column(f"acc_{a}_imu"), "IMU")],
@@ -218,7 +256,7 @@ def build_imu_video_section(r: ReportInputs) -> Section | None:
     ang = r.summary.get("angles") or {}
     iv = ang.get("alpha_gamma_phi") or {}
     plate = r.streams.get("imu_video")
-    figs = [f for f in (_alpha_gamma_figure(r),) if f is not None]
+    figs = [f for f in (_alpha_gamma_figure(r), _com_path_figure(r)) if f is not None]
     if not iv and not figs and plate is None:
         return None
     paras = ["alpha (MTx, lean from the vertical) = gamma (video, lean from the deck normal) + phi (deck roll in "
@@ -235,6 +273,9 @@ def build_imu_video_section(r: ReportInputs) -> Section | None:
         paras.append(f"Out-of-plane lean up to {format_value(DEG * pend.get('max_out_of_plane_rad', float('nan')), 3)}"
                      " deg" + (": FLAGGED, the planar pendulum does not hold here." if pend.get("flagged") else "."))
         statuses.append("warn" if pend.get("flagged") else "ok")
+    if (bridged := bridged_check(r, "angles")) is not None:
+        statuses.append(bridged[0])
+        paras.append(bridged[1])
     if plate is not None:
         figs += _plate_figures(plate)
         channels = r.summary.get("imu_video") or dict(plate.meta).get("summary") or {}

@@ -26,12 +26,14 @@ _COLORS = ("#0f5c99", "#d1495b", "#2e933c", "#edae49", "#66418f", "#00798c", "#5
 
 @dataclass(frozen=True)
 class Line:
-    """One curve: x, y, legend label, optional style (``"-"``, ``"--"``, ``"."``)."""
+    """One curve: x, y, legend label, optional style (``"-"``, ``"--"``, ``"."``, or a marker such as ``"^"``)
+    and colour (default: the next of the figure's palette)."""
 
     x: NDArray[np.float64]
     y: NDArray[np.float64]
     label: str = ""
     style: str = "-"
+    color: str = ""
 
 
 @dataclass(frozen=True)
@@ -56,6 +58,12 @@ class Panel:
         Category names at x = 0, 1, ... (slanted when there are more than six).
     ylim : (float, float), optional
         Fixed y range.
+    yticklabels : sequence of str
+        Category names at y = 0, 1, ... (a timeline's rows).
+    equal_aspect : bool
+        One metre is as long on both axes (a plan of the deck).
+    legend_outside : bool
+        The legend right of the axes instead of inside them (many entries).
     """
 
     lines: Sequence[Line]
@@ -69,6 +77,9 @@ class Panel:
     vlines: Sequence[tuple[float, str]] = field(default_factory=tuple)
     xticklabels: Sequence[str] = field(default_factory=tuple)
     ylim: tuple[float, float] | None = None
+    yticklabels: Sequence[str] = field(default_factory=tuple)
+    equal_aspect: bool = False
+    legend_outside: bool = False
 
 
 def decimate_minmax(x: NDArray[np.float64], y: NDArray[np.float64], n: int = 2000) -> tuple[NDArray[np.float64], ...]:
@@ -226,7 +237,7 @@ def _draw_panel(ax: Any, p: Panel, points_per_line: int) -> list[tuple[float, An
     The labels are placed by :func:`_place_hline_labels` once the figure is laid out.
     """
     for i, ln in enumerate(p.lines):
-        c = _COLORS[i % len(_COLORS)]
+        c = ln.color or _COLORS[i % len(_COLORS)]
         if p.bars:
             ax.bar(ln.x, ln.y, color=c, label=ln.label or None)
             continue
@@ -257,11 +268,16 @@ def _draw_panel(ax: Any, p: Panel, points_per_line: int) -> list[tuple[float, An
         many = len(p.xticklabels) > 6  # long category names overlap: slant them
         ax.set_xticks(np.arange(len(p.xticklabels)), list(p.xticklabels), rotation=35 if many else 0,
                       ha="right" if many else "center", fontsize=7 if many else 8)
+    if p.yticklabels:
+        ax.set_yticks(np.arange(len(p.yticklabels)), list(p.yticklabels), fontsize=8)
+        ax.set_ylim(-0.6, len(p.yticklabels) - 0.4)
+    if p.equal_aspect:
+        ax.set_aspect("equal", adjustable="datalim")
     if p.logx:
         ax.set_xscale("log")
     if p.logy:
         ax.set_yscale("log")
-    else:
+    elif not p.yticklabels:
         ax.ticklabel_format(axis="y", useOffset=False)  # "1e-12+1e1" offsets read as noise
     if p.ylim is not None:
         ax.set_ylim(*p.ylim)
@@ -272,5 +288,6 @@ def _draw_panel(ax: Any, p: Panel, points_per_line: int) -> list[tuple[float, An
     ax.tick_params(labelsize=8)
     ax.grid(True, lw=0.3, alpha=0.6)
     if any(ln.label for ln in p.lines):
-        ax.legend(fontsize=7, loc="best", frameon=False)
+        where = {"loc": "upper left", "bbox_to_anchor": (1.01, 1.0)} if p.legend_outside else {"loc": "best"}
+        ax.legend(fontsize=7, frameon=False, **where)
     return labels

@@ -54,6 +54,8 @@ class Section:
     tables: Sequence[Table] = ()
     figures: Sequence[Figure] = ()
     status: str = "info"  # "ok" | "warn" | "fail" | "info"
+    #: folded when the page opens (a reference part such as the provenance), open otherwise
+    folded: bool = False
 
 
 @dataclass(frozen=True)
@@ -131,7 +133,7 @@ def render_html(data: ReportData) -> str:
     str
         One self-contained document: CSS inline, figures as inline SVG, no script
         and no reference to anything outside the file. Figures are numbered in page order.
-        Each section folds under its title and badge (HTML ``<details>``, open at first).
+        Each section folds under its title and badge (HTML ``<details>``, open at first unless ``folded``).
     """
     nav = "".join(f'<a href="#{anchor(s.title)}">{html.escape(s.title)}<span class="dot {s.status}"></span></a>'
                   for s in data.sections)
@@ -139,8 +141,9 @@ def render_html(data: ReportData) -> str:
     n_fig = 0
     for s in data.sections:
         # each section folds (<details>, open to start with) under its title and verdict; no script needed
-        body = [f'<details open><summary><h2>{html.escape(s.title)}<span class="badge {s.status}">{s.status}</span>'
-                '</h2></summary>']
+        opened = "" if s.folded else " open"
+        body = [f'<details{opened}><summary><h2>{html.escape(s.title)}<span class="badge {s.status}">{s.status}'
+                '</span></h2></summary>']
         body += [_paragraph(p) for p in s.paragraphs]
         body += [_table(t) for t in s.tables]
         for f in s.figures:

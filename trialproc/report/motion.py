@@ -16,9 +16,10 @@ from numpy.typing import NDArray
 from scipy import signal
 
 from ..types import Stream
-from ._common import DEG, ReportInputs, format_value, resample_onto, sample_step
+from ._common import DEG, ReportInputs, bridged_check, format_value, resample_onto, sample_step, worst_status
 from .figures import Line, Panel, panels_svg
 from .html import Figure, Section, Table
+from .sway import fit_verdict, gains_table, phase_table
 
 __all__ = ["build_ship_section", "build_alpha_section", "build_mii_section", "criteria_rows", "mii_verdict", "psd_unit",
            "MII_OK_PER_MIN", "MII_FAIL_PER_MIN"]
@@ -78,7 +79,7 @@ def _ship_psd_figure(s: Stream, raw: Stream | None, band: Sequence[float] | None
     dt = sample_step(s.t)
     f_max = max(3.0, 1.5 * float(band[1])) if band else 3.0
     panels = []
-    windows: set[float] = set()
+    windows: set[tuple[float, bool]] = set()
     for col, unit, k in (("roll", "deg", DEG), ("acc_y", "m/s^2", 1.0), ("acc_z", "m/s^2", 1.0)):
         if col not in s.data or len(s) < 16:
             continue
@@ -89,7 +90,9 @@ def _ship_psd_figure(s: Stream, raw: Stream | None, band: Sequence[float] | None
                 continue
             x, step = st.column(col) * k, sample_step(st.t)
             f, p = _spectrum(x, step)
-            windows.add(round(_psd_window(int(np.isfinite(x).sum()), step) * step, 6))
+            n_ok = int(np.isfinite(x).sum())
+            whole = _psd_window(n_ok, step) >= n_ok  # one window: the record is shorter than the longest window
+            windows.add((round(_psd_window(n_ok, step) * step, 6), whole))
             keep = (f > 0) & (f <= f_max)
             peak = max(peak, float(p[keep].max()) if keep.any() else 0.0)
             lines.append(Line(f[keep], p[keep], lab))
@@ -101,11 +104,13 @@ def _ship_psd_figure(s: Stream, raw: Stream | None, band: Sequence[float] | None
         panels.append(Panel(lines, "frequency [Hz]", f"PSD {col} [{psd_unit(unit)}]", logy=True, vlines=vl))
     if not panels:
         return None
-    window = " or ".join(f"{format_value(w, 3)} s" for w in sorted(windows))
+    longest = format_value(_PSD_WINDOW_S)
+    window = " or ".join(f"one Hann window over the whole {format_value(w, 3)} s record, shorter than {longest} s"
+                         if whole else f"Hann windows of {format_value(w, 3)} s, half overlapping"
+                         for w, whole in sorted(windows))
     return Figure(panels_svg(panels, columns=3, panel_height_in=2.4),
-                  f"Spectra (Welch, Hann windows of {window}, at most {format_value(_PSD_WINDOW_S)} s or the whole "
-                  "record): the energy should sit at the wave-encounter frequencies, inside the band-pass limits "
-                  "(dashed); what the filter removed is the gap between the curves.", "fig-ship-psd")
+                  f"Spectra (Welch, {window}): the energy should sit at the wave-encounter frequencies, inside the "
+                  "band-pass limits (dashed); what the filter removed is the gap between the curves.", "fig-ship-psd")
 
 
 def _to_page(value: Any, unit: str) -> tuple[str, str]:
@@ -162,7 +167,11 @@ def build_ship_section(r: ReportInputs) -> Section | None:
                             "Personnel criteria: NORDFORSK 1987 (thesis Tables 1.2, 1.3), NATO STANAG 4154 "
                             "(Table 1.4)."))
     bad = any(c[-1].lower() in ("exceeded", "fail", "failed") for c in crit)
-    return Section("Ship motion", [], tables, figs, status="warn" if bad else ("ok" if crit else "info"))
+    statuses, paras = ["warn" if bad else ("ok" if crit else "info")], []
+    if (bridged := bridged_check(r, "deck_motion")) is not None:
+        statuses.append(bridged[0])
+        paras.append(bridged[1])
+    return Section("Ship motion", paras, tables, figs, status=worst_status(statuses))
 
 
 def _is_lowpass(band: Sequence[float]) -> bool:
@@ -285,7 +294,14 @@ def build_alpha_section(r: ReportInputs) -> Section | None:
                     f"peak of the cross-correlation within +-{format_value(settings.get('max_lag_s'))} s.")]
     if posture.get("identification"):
         tables.append(_ident_table(posture["identification"]))
-    return Section("Measured against simulated sway", paras, tables, figs)
+    tables += [t for t in (gains_table(r), phase_table(r)) if t is not None]
+    status, text = fit_verdict(agreement)
+    paras.append(f"Verdict on the designed model: {text}.")
+    statuses = [status]
+    if (bridged := bridged_check(r, "posture")) is not None:
+        statuses.append(bridged[0])
+        paras.append(bridged[1])
+    return Section("Measured against simulated sway", paras, tables, figs, status=worst_status(statuses))
 
 
 def mii_verdict(mii: Mapping[str, Any]) -> tuple[str, str]:
@@ -342,7 +358,8 @@ def build_mii_section(r: ReportInputs) -> Section | None:
     comp = mii.get("comparison") or {}
     obs = comp.get("observed") or {}
     if mii.get("observed") is not None:
-        paras.append(f"Interruptions observed in the measured sway ({obs.get('source', 'video')}): {mii['observed']}.")
+        paras.append(f"Interruptions observed in the measured sway ({obs.get('source', 'video')}): {mii['observed']}"
+                     + (f" in {format_value(comp.get('duration_s'), 3)} s." if comp.get("duration_s") else "."))
     labels = [f"{e['model']} {e['estimator']}" for e in table]
     rates = [float(e["per_minute"]) for e in table]
     if mii.get("graham_per_minute") is not None:
@@ -365,8 +382,72 @@ def build_mii_section(r: ReportInputs) -> Section | None:
                              for k, v in pred.items()],
                             f"Predicted against observed interruptions, matched within "
                             f"{format_value(comp.get('match_window_s'))} s."))
-    return Section("Motion Induced Interruptions", paras, tables, [_mii_figure(labels, np.asarray(rates))],
-                   status=status)
+    figs = [_mii_figure(labels, np.asarray(rates))]
+    if obs.get("source") == "alpha" and (lean := _lean_figure(r, comp)) is not None:
+        paras.append(f"Observed interruptions: {observed_rule()}")
+        figs.append(lean)
+    statuses = [status]
+    if (bridged := bridged_check(r, "mii")) is not None:
+        statuses.append(bridged[0])
+        paras.append(bridged[1])
+    return Section("Motion Induced Interruptions", paras, tables, figs, status=worst_status(statuses))
+
+
+def _rule_defaults() -> dict[str, float]:
+    """The rule's settings as the mii stage runs it: the defaults of detect_interruptions and compare_mii."""
+    import inspect
+
+    from ..validation.mii_compare import compare_mii, detect_interruptions
+
+    out = {k: float(v.default) for k, v in inspect.signature(detect_interruptions).parameters.items()
+           if isinstance(v.default, float)}
+    out["min_separation_s"] = float(inspect.signature(compare_mii).parameters["min_separation_s"].default)
+    return out
+
+
+def observed_rule() -> str:
+    """The rule that finds observed interruptions in the measured lean, in words with its settings."""
+    d = _rule_defaults()
+    return (f"an interruption starts where |alpha| (the measured lean from the vertical, unfiltered) rises above "
+            f"{format_value(DEG * d['alpha_limit_rad'])} deg, or where alpha changes by more than "
+            f"{format_value(DEG * d['step_rad'])} deg within {format_value(d['step_window_s'])} s (a corrective "
+            f"step or stagger); starts within {format_value(d['min_separation_s'])} s of the previous one are the "
+            "same interruption (trialproc.validation.mii_compare.detect_interruptions).")
+
+
+def _at(t: NDArray[np.float64], y: NDArray[np.float64], times: Sequence[float]) -> NDArray[np.float64]:
+    return np.interp(np.asarray(times, dtype=float), t, y) if len(t) else np.zeros(0)
+
+
+def _lean_figure(r: ReportInputs, comp: Mapping[str, Any]) -> Figure | None:
+    """The measured lean with the rule's two tests, the observed and the predicted interruptions marked."""
+    a = r.streams.get("alpha_measured")
+    if a is None or "alpha" not in a.data or len(a) < 3:
+        return None
+    d = _rule_defaults()
+    t, alpha = a.t, a.column("alpha") * DEG
+    obs = list((comp.get("observed") or {}).get("times_s") or [])
+    lines = [Line(t, alpha, "alpha measured"), Line(np.asarray(obs), _at(t, alpha, obs), "observed", "v", "#d1495b")]
+    for k, (name, pred) in enumerate(sorted((comp.get("predicted") or {}).items())):
+        times = list(pred.get("times_s") or [])
+        lines.append(Line(np.asarray(times), _at(t, alpha, times), f"predicted, {name}", "x^s"[k % 3], "#2e933c"))
+    lim = DEG * d["alpha_limit_rad"]
+    j = np.searchsorted(t, t - d["step_window_s"])
+    change = np.abs(alpha - alpha[j])
+    step = DEG * d["step_rad"]
+    panels = [Panel(lines, "trial time [s]", "alpha [deg]", hlines=((lim, f"+{format_value(lim)} deg"),
+                                                                    (-lim, f"-{format_value(lim)} deg")),
+                    legend_outside=True),
+              Panel([Line(t, change, f"|change of alpha over {format_value(d['step_window_s'])} s|")],
+                    "trial time [s]", "change [deg]", hlines=((step, f"{format_value(step)} deg"),),
+                    legend_outside=True)]
+    return Figure(panels_svg(panels, panel_height_in=2.4),
+                  "The observed-interruption rule on the measured lean (stream alpha_measured, deg): an interruption "
+                  f"where |alpha| crosses {format_value(lim)} deg (top, dotted) or alpha changes by more than "
+                  f"{format_value(step)} deg within {format_value(d['step_window_s'])} s (bottom, dotted), starts "
+                  f"within {format_value(d['min_separation_s'])} s merged; triangles the interruptions the mii stage "
+                  "found, crosses the ones a prediction made (Graham's estimators), drawn on the lean at their "
+                  "instants.", "fig-mii-lean")
 
 
 def _mii_figure(labels: list[str], rates: NDArray[np.float64]) -> Figure:

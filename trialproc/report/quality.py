@@ -158,7 +158,37 @@ def _event_table(events: Sequence[Mapping[str, Any]]) -> Table:
                  "Each LED flash or switch hit, on its device clock and mapped onto the trial clock.")
 
 
-def _residual_figure(events: Sequence[Mapping[str, Any]]) -> Figure | None:
+#: marker of each event kind on the sync timeline
+_EVENT_MARKS = {"switch": ("v", "#d1495b"), "led_on": ("^", "#2e933c"), "led_off": ("o", "#0f5c99")}
+
+
+def _record_span(r: ReportInputs, device: str) -> tuple[float, float] | None:
+    """First and last instant, trial clock, of a device's record (``imu_<id>_trial`` or ``led_<camera>``)."""
+    for name in (f"imu_{device}_trial", f"led_{device}"):
+        s = r.streams.get(name)
+        if s is not None and len(s) > 1:
+            return float(s.t[0]), float(s.t[-1])
+    return None
+
+
+def _timeline_panel(r: ReportInputs, devices: Sequence[str], events: Sequence[Mapping[str, Any]]) -> Panel:
+    lines: list[Line] = []
+    for k, dev in enumerate(devices):
+        if (span := _record_span(r, dev)) is not None:
+            lines.append(Line(np.array(span), np.array([k, k], dtype=float), "record" if not lines else "", "-",
+                              "#bbbbbb"))
+    kinds = sorted({str(e.get("kind", "event")) for e in events})
+    for kind in kinds:
+        pts = [(float(e["t_trial"]), float(devices.index(str(e.get("device", ""))))) for e in events
+               if str(e.get("kind", "event")) == kind and e.get("t_trial") is not None
+               and str(e.get("device", "")) in devices]
+        if pts:
+            mark, color = _EVENT_MARKS.get(kind, ("s", "#66418f"))
+            lines.append(Line(np.array([p[0] for p in pts]), np.array([p[1] for p in pts]), kind, mark, color))
+    return Panel(lines, "trial time [s]", "clock", yticklabels=list(devices), legend_outside=True)
+
+
+def _residual_panel(events: Sequence[Mapping[str, Any]]) -> Panel | None:
     by_dev: dict[str, list[tuple[float, float]]] = {}
     for e in events:
         if e.get("residual_s") is not None and e.get("t_trial") is not None:
@@ -167,11 +197,21 @@ def _residual_figure(events: Sequence[Mapping[str, Any]]) -> Figure | None:
         return None
     lines = [Line(np.array([p[0] for p in v]), np.array([p[1] for p in v]), dev, ".") for dev, v in by_dev.items()]
     ms = 1e3 * FIELD_S
-    panel = Panel(lines, "trial time [s]", "event residual [ms]", hlines=((ms, "+1 field"), (-ms, "-1 field")))
-    return Figure(panels_svg([panel], panel_height_in=2.6),
-                  "Residual of every sync event after the clock fit: they should scatter within one field (20 ms) "
-                  "around zero with no trend; a slope means a wrong clock rate, an outlier a wrong event.",
-                  "fig-sync-residuals")
+    return Panel(lines, "trial time [s]", "event residual [ms]", hlines=((ms, "+1 field"), (-ms, "-1 field")),
+                 legend_outside=True)
+
+
+def _sync_figure(r: ReportInputs, devices: Sequence[str], events: Sequence[Mapping[str, Any]]) -> Figure | None:
+    panels = [p for p in (_timeline_panel(r, devices, events) if devices else None, _residual_panel(events))
+              if p is not None and p.lines]
+    if not panels:
+        return None
+    return Figure(panels_svg(panels, panel_height_in=2.4),
+                  "Sync timeline on the trial clock: each clock's record (grey, its samples mapped by offset + rate x "
+                  "device time) with the events the sync used, switch knocks and LED flashes (sync.json's events); "
+                  "below, each event's residual after the clock fit, ms: they should scatter within one field "
+                  "(20 ms, dotted) around zero with no trend; a slope means a wrong clock rate, an outlier a wrong "
+                  "event.", "fig-sync-timeline")
 
 
 def _rate_cells(clock: Mapping[str, Any]) -> list[str]:
@@ -227,5 +267,5 @@ def build_sync_section(r: ReportInputs) -> Section | None:
                             "a camera's offset)."))
     if events:
         tables.append(_event_table(events))
-    fig = _residual_figure(events)
+    fig = _sync_figure(r, list(clocks) or sorted(per_device), events)
     return Section("Synchronisation", paras, tables, [fig] if fig else [], status=grade(sig, 0.005, FIELD_S))
