@@ -276,6 +276,8 @@ class LagResult:
     sigma_s: float
     correlation: float
     n_samples: int
+    #: the peak is the first or last lag searched: the true one may lie beyond
+    at_edge: bool = False
 
 
 def estimate_lag(
@@ -340,9 +342,10 @@ def estimate_lag(
     rho = float(min(max(corr[k], 1e-6), 1 - 1e-9))
     n = int(ok.sum())
     sigma = float(np.sqrt((1 - rho**2) / (rho**2 * n * kappa * dt))) if kappa > 0 else dt
-    if k == 0 or k == lags.size - 1:
+    at_edge = k == 0 or k == lags.size - 1
+    if at_edge:
         log.warning("cross-correlation peak at the edge of +-%.3f s: widen max_lag_s", max_lag_s)
-    return LagResult(float((lags[k] + frac) * dt), sigma, rho, n)
+    return LagResult(float((lags[k] + frac) * dt), sigma, rho, n, at_edge)
 
 
 def refine_lag(
@@ -474,15 +477,23 @@ def fit_clock_by_correlation(
     max_lag_s: float = 10.0,
     n_windows: int = 2,
     approx_offset_s: float = 0.0,
+    edge_hint: str = "give an approximate offset (approx_offset_s) or widen max_lag_s",
 ) -> ClockMap:
     """Device -> reference clock from the magnitude of a vector both sense (ship angular rate).
 
-    The device record is cut into ``n_windows`` windows; each window's lag
+    The device record (when shifted by ``approx_offset_s``, only the part the
+    reference record covers) is cut into ``n_windows`` windows; each window's lag
     (the correlation peak of the magnitudes, then least squares around it,
     :func:`_refine_window`) against the reference is one event
     ``(t_device_mid, t_device_mid + lag)``,
     and :func:`fit_clock_map` turns them into offset and rate (one window: rate 1).
     ``approx_offset_s`` shifts the search when the clocks differ by more than ``max_lag_s``.
+
+    Raises
+    ------
+    SyncError
+        No window long enough, or a window's correlation peak at the edge of
+        ``approx_offset_s +- max_lag_s`` (the message ends with ``edge_hint``).
     """
     if n_windows < 1:
         raise ParameterError("n_windows", f"must be >= 1, got {n_windows}")
@@ -490,7 +501,14 @@ def fit_clock_by_correlation(
     vb = np.stack([device.column(c) for c in columns], axis=1)
     ya, yb = np.linalg.norm(va, axis=1), np.linalg.norm(vb, axis=1)
     ta, tb = reference.t, device.t + approx_offset_s
-    edges = np.linspace(tb[0], tb[-1], n_windows + 1)
+    # a shifted search (clocks that start anywhere): windows over the part of the device record the reference
+    # covers, as most of a log started earlier or stopped later has nothing to correlate with; unshifted, the
+    # whole device record (a few seconds past the reference's ends, as with the sample trial's person log)
+    lo_t, hi_t = (max(tb[0], ta[0]), min(tb[-1], ta[-1])) if approx_offset_s != 0 else (tb[0], tb[-1])
+    if hi_t <= lo_t:
+        raise SyncError(f"cross-correlation: {device.source!r} shifted by {approx_offset_s:+.3f} s does not overlap "
+                        f"the reference record; {edge_hint}")
+    edges = np.linspace(lo_t, hi_t, n_windows + 1)
     dev_t, ref_t, sig = [], [], []
     for lo, hi in zip(edges[:-1], edges[1:], strict=True):
         sel = (tb >= lo) & (tb <= hi)
@@ -498,6 +516,9 @@ def fit_clock_by_correlation(
             continue
         # b = device record shifted onto the reference clock; b(t) ~ a(t - lag) means reference = shifted + (-lag)
         r = estimate_lag(ta, ya, tb[sel], yb[sel], max_lag_s=max_lag_s)
+        if r.at_edge:
+            raise SyncError(f"cross-correlation peak of {device.source!r} at the edge of the search "
+                            f"({approx_offset_s:+.3f} +- {max_lag_s:.3f} s): {edge_hint}")
         r = _refine_window(r, ta, va, tb[sel], vb[sel])
         mid = 0.5 * (lo + hi)
         dev_t.append(mid - approx_offset_s)

@@ -34,7 +34,8 @@ from .._check import check_option
 from ..errors import ParameterError, SyncError
 from ..types import ClockMap, Stream, SyncEvent
 from ..video.led import LedTrack
-from .clock import compose_clock_maps, detect_switch_events, fit_clock_by_correlation, fit_clock_map, match_events
+from .clock import compose_clock_maps, detect_switch_events, fit_clock_map, match_events
+from .imus import SegmentTie, tie_imus
 
 __all__ = [
     "RATE_SPAN_S",
@@ -110,13 +111,17 @@ class SyncResult:
         reference camera to the IMU the switch hits (``kind == "switch"``).
     methods : tuple of dict
         One ``{"device", "method", "using"}`` per IMU tied by correlation
-        (``using`` is the source of the stream correlated).
+        (``using`` is the source of the stream correlated; ``search`` where
+        the search was centred, when not around 0).
+    segments : mapping of device id -> tuple of SegmentTie
+        Every recording of a log whose device clock restarts, tied or outside the trial.
     """
 
     reference: str
     clocks: dict[str, ClockMap]
     events: tuple[SyncEvent, ...] = ()
     methods: tuple[dict[str, str], ...] = field(default_factory=tuple)
+    segments: Mapping[str, tuple[SegmentTie, ...]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         ref = self.clocks.get(self.reference)
@@ -130,12 +135,13 @@ class SyncResult:
         return float(max(sig)) if sig else 0.0
 
 
-def _span(s: Stream) -> float:
-    return float(s.t[-1] - s.t[0])
-
-
 def sync_imus(
-    reference: Stream, imus: Mapping[str, Stream], *, reference_id: str = "ship", options: SyncOptions = SyncOptions()
+    reference: Stream,
+    imus: Mapping[str, Stream],
+    *,
+    reference_id: str = "ship",
+    options: SyncOptions = SyncOptions(),
+    approx_offsets: Mapping[str, float | None] | None = None,
 ) -> tuple[dict[str, ClockMap], tuple[dict[str, str], ...]]:
     """Clock maps of other IMU logs onto the reference IMU by correlating the angular rate both sense.
 
@@ -152,6 +158,9 @@ def sync_imus(
         ``max_lag_s`` and ``windows`` (when None: a sixth of the shorter
         record, at most 10 s, so most of each window is left to correlate;
         two windows from a 60 s record on, else one).
+    approx_offsets : mapping of device id -> float, optional
+        ``[[imu]].approx_offset_s``; without one the clocks may start anywhere
+        (:func:`trialproc.sync.imus.tie_imus`).
 
     Returns
     -------
@@ -159,17 +168,9 @@ def sync_imus(
         ``clocks`` holds the reference's identity map and one map per IMU;
         ``methods`` one entry per IMU.
     """
-    clocks: dict[str, ClockMap] = {reference_id: ClockMap(0.0, 1.0)}
-    methods = []
-    for dev, s in imus.items():
-        if dev == reference_id:
-            continue
-        span = min(_span(reference), _span(s))
-        max_lag = options.max_lag_s if options.max_lag_s is not None else min(10.0, span / 6.0)
-        windows = options.windows if options.windows is not None else (2 if span >= RATE_SPAN_S else 1)
-        clocks[dev] = fit_clock_by_correlation(reference, s, max_lag_s=max_lag, n_windows=windows)
-        methods.append({"device": dev, "method": "angular-rate correlation", "using": s.source})
-    return clocks, tuple(methods)
+    ties = tie_imus(reference, imus, reference_id=reference_id, approx_offsets=approx_offsets,
+                    max_lag_s=options.max_lag_s, windows=options.windows, rate_span_s=RATE_SPAN_S)
+    return ties.clocks, ties.methods
 
 
 def _image_size(track: LedTrack) -> tuple[int, int]:
@@ -395,6 +396,7 @@ def sync_trial(
     led_events: str | Mapping[str, Sequence[float]] = "auto",
     switch_event: str | float = "auto",
     options: SyncOptions = SyncOptions(),
+    approx_offsets: Mapping[str, float | None] | None = None,
 ) -> SyncResult:
     """Clock maps of every camera and IMU onto the reference IMU's clock (the trial clock).
 
@@ -436,6 +438,8 @@ def sync_trial(
         bump) count only where they pair too. ``"none"``: no knock was
         recorded, an error when there are cameras.
     options : SyncOptions
+    approx_offsets : mapping of device id -> float, optional
+        ``[[imu]].approx_offset_s`` per IMU: trial minus device time, roughly, s.
 
     Returns
     -------
@@ -455,9 +459,11 @@ def sync_trial(
         check_option("led_events", led_events, ("auto",))
     if isinstance(switch_event, str):
         check_option("switch_event", switch_event, ("auto", "none"))
-    clocks, methods = sync_imus(ship, imus, reference_id=reference, options=options)
+    ties = tie_imus(ship, imus, reference_id=reference, approx_offsets=approx_offsets,
+                    max_lag_s=options.max_lag_s, windows=options.windows, rate_span_s=RATE_SPAN_S)
+    clocks, methods = ties.clocks, ties.methods
     if not led_tracks:
-        return SyncResult(reference, clocks, (), methods)
+        return SyncResult(reference, clocks, (), methods, ties.segments)
     check_option("switch_on", switch_on, list(clocks))
     if switch_event == "none":
         raise SyncError('sync.switch_event = "none": nothing ties the cameras to the IMU clock; '
@@ -476,7 +482,7 @@ def sync_trial(
     knock = None if isinstance(switch_event, str) else float(switch_event)
     cams, events = _camera_clocks(tracks, switch_imu, clocks[switch_on], hit_id=switch_on, ref_cam=ref_cam,
                                   switch_event=knock, options=options)
-    return SyncResult(reference, {**clocks, **cams}, events, methods)
+    return SyncResult(reference, {**clocks, **cams}, events, methods, ties.segments)
 
 
 def to_trial_clock(stream: Stream, clock: ClockMap) -> Stream:

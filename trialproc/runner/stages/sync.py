@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ...manifest import Manifest
+from ...sync.imus import segments_to_trial_clock
 from ...sync.trial import SyncOptions, SyncResult, sync_trial, to_trial_clock
 from ...types import Stream
 from ...video.led import LedTrack
@@ -57,7 +58,15 @@ def _summary(result: SyncResult) -> dict[str, Any]:
                        "rate_sigma": v.rate_sigma} for k, v in result.clocks.items()},
         "events": [e.to_dict() for e in result.events],
         "methods": [dict(x) for x in result.methods],
-    }
+    } | ({"segments": {dev: [t.to_dict() for t in ties] for dev, ties in result.segments.items()}}
+         if result.segments else {})
+
+
+def _on_trial_clock(s: Stream, imu_id: str, result: SyncResult) -> Stream:
+    """An IMU stream on the trial clock: by its map, or a restarted log by each recording's own."""
+    if imu_id in result.segments:
+        return segments_to_trial_clock(s, result.segments[imu_id])
+    return to_trial_clock(s, result.clocks[imu_id])
 
 
 def sync_stage(ctx: StageContext) -> StageOutput:
@@ -73,7 +82,8 @@ def sync_stage(ctx: StageContext) -> StageOutput:
     hit = "person" if any(i.id == "person" for i in m.imus) else m.sync.reference
     switch_imu = read_stream(ctx.file("ingest_imu", f"imu_{hit}")) if tracks else None
     result = sync_trial(ship, imus, tracks, switch_imu, reference=m.sync.reference, switch_on=hit,
-                        led_events=m.sync.led_events, switch_event=m.sync.switch_event, options=ctx.params)
+                        led_events=m.sync.led_events, switch_event=m.sync.switch_event, options=ctx.params,
+                        approx_offsets={i.id: i.approx_offset_s for i in m.imus})
     out = StageOutput(summary=_summary(result))
     name = "sync_initial.json" if _refined_later(m) else "sync.json"
     out.files["sync"] = write_sync_json(m.out_dir / name, result.clocks, reference=m.sync.reference,
@@ -81,7 +91,7 @@ def sync_stage(ctx: StageContext) -> StageOutput:
     streams = m.out_dir / "streams"
     for imu in m.imus:
         s = read_stream(ctx.file("ingest_imu", f"imu_{imu.id}"))
-        out.files[f"imu_{imu.id}_trial"] = write_stream(to_trial_clock(s, result.clocks[imu.id]),
+        out.files[f"imu_{imu.id}_trial"] = write_stream(_on_trial_clock(s, imu.id, result),
                                                         streams / f"imu_{imu.id}_trial.parquet")
     for cam, s in leds.items():
         out.files[f"led_{cam}"] = write_stream(to_trial_clock(s, result.clocks[cam]), streams / f"led_{cam}.parquet")

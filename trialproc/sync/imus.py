@@ -1,0 +1,342 @@
+"""IMU logs onto the reference IMU's clock, wherever their clocks start.
+
+Two IMU logs of one trial share the ship's angular rate; the lag of one
+behind the other is found in two steps:
+
+1. **Where to look.** ``[[imu]].approx_offset_s`` when the manifest gives one;
+   else the start times the logs carry (both with a UTC column: the median
+   difference of log time and UTC); else a coarse search over every lag that
+   leaves the two records :data:`MIN_OVERLAP_FRAC` of the shorter one in
+   common (:func:`coarse_offset`: the normalised correlation of the rate
+   magnitudes on a 10 Hz grid, by FFT). A coarse peak within the default
+   fine search around 0 is left to that search (logs whose clocks already
+   agree are tied exactly as before).
+2. **Exactly.** :func:`~trialproc.sync.clock.fit_clock_by_correlation` within
+   ``+-max_lag_s`` of that place. A peak at the edge of either search is no
+   answer: :class:`~trialproc.errors.SyncError` names the key to set.
+
+A binary log whose device clock restarts holds several recordings
+(``meta["segments"]``, :mod:`trialproc.io.xsens_mtb`); each is tied on its
+own. A segment the reference never saw (no lag correlates by
+``min_correlation``) is reported as outside the trial, with its span, and
+kept in the device-clock stream; the trial-clock stream holds the segments
+that were placed (:func:`segments_to_trial_clock`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import SyncError
+from ..types import ClockMap, Stream
+from .clock import fit_clock_by_correlation
+
+__all__ = [
+    "MIN_OVERLAP_FRAC",
+    "COARSE_STEP_S",
+    "SegmentTie",
+    "ImuTies",
+    "coarse_offset",
+    "start_time_offset",
+    "tie_imus",
+    "segments_to_trial_clock",
+]
+
+Array = NDArray[np.float64]
+
+#: the coarse search keeps lags that leave at least this share of the shorter record in common
+MIN_OVERLAP_FRAC = 0.5
+#: grid of the coarse search, s (ship and body motion lie below 2 Hz)
+COARSE_STEP_S = 0.1
+#: a segment whose best correlation is below this is outside the trial
+MIN_CORRELATION = 0.5
+
+_GYR = ("gyr_x", "gyr_y", "gyr_z")
+
+
+@dataclass(frozen=True)
+class SegmentTie:
+    """One recording of a log whose device clock restarts, and how it was tied.
+
+    Attributes
+    ----------
+    segment : int
+        Its number in ``meta["segments"]``.
+    t_start_s, t_end_s : float
+        Its span on the stream's device time, s.
+    clock : ClockMap or None
+        Its map onto the trial clock; None when it lies outside the trial.
+    why : str
+        Why it is outside the trial (empty when tied).
+    """
+
+    segment: int
+    t_start_s: float
+    t_end_s: float
+    clock: ClockMap | None
+    why: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        """For ``summary.json``."""
+        out: dict[str, Any] = {"segment": self.segment, "t_start_s": self.t_start_s, "t_end_s": self.t_end_s}
+        if self.clock is None:
+            return out | {"status": "outside the trial", "why": self.why}
+        return out | {"status": "tied", "offset_s": self.clock.offset_s, "rate": self.clock.rate,
+                      "offset_sigma_s": self.clock.offset_sigma_s}
+
+
+@dataclass(frozen=True)
+class ImuTies:
+    """What :func:`tie_imus` found: a map per IMU, how each was tied, and the segments of restarted logs."""
+
+    clocks: dict[str, ClockMap]
+    methods: tuple[dict[str, str], ...]
+    segments: Mapping[str, tuple[SegmentTie, ...]]
+
+
+def _magnitude(s: Stream) -> tuple[Array, Array]:
+    v = np.stack([s.column(c) for c in _GYR], axis=1)
+    y = np.linalg.norm(v, axis=1)
+    ok = np.isfinite(y) & np.isfinite(s.t)
+    return s.t[ok], y[ok]
+
+
+def _windowed_sums(x: Array, n_other: int) -> tuple[Array, Array]:
+    """Per lag of a full correlation with a record of ``n_other`` samples: sums of ``x`` and ``x**2`` overlapped."""
+    from scipy.signal import correlate
+
+    ones = np.ones(n_other)
+    return correlate(x, ones, mode="full", method="fft"), correlate(x * x, ones, mode="full", method="fft")
+
+
+def coarse_offset(reference: Stream, device: Stream, *, step_s: float = COARSE_STEP_S,
+                  min_overlap_frac: float = MIN_OVERLAP_FRAC) -> tuple[float, float, bool]:
+    """The offset (device time + offset = reference time) whose rate magnitudes correlate best, over every lag.
+
+    Parameters
+    ----------
+    reference, device : Stream
+        ``gyr_*`` columns, each on its own clock.
+    step_s : float
+        Grid of the search, s.
+    min_overlap_frac : float
+        Lags leaving less than this share of the shorter record in common are not tried.
+
+    Returns
+    -------
+    (offset_s, correlation, at_edge)
+        ``at_edge``: the best lag is the first or last one tried.
+
+    Raises
+    ------
+    SyncError
+        A record with fewer than 16 samples on the grid.
+    """
+    from scipy.signal import correlate
+
+    (ta, ya), (tb, yb) = _magnitude(reference), _magnitude(device)
+    if ta.size < 2 or tb.size < 2:
+        raise SyncError("coarse clock search: a record without angular rate")
+    ga = np.arange(ta[0], ta[-1], step_s)
+    gb = np.arange(tb[0], tb[-1], step_s)
+    if ga.size < 16 or gb.size < 16:
+        raise SyncError("coarse clock search: a record shorter than 16 grid steps")
+    a = np.interp(ga, ta, ya)
+    b = np.interp(gb, tb, yb)
+    a -= a.mean()
+    b -= b.mean()
+    n_b = b.size
+    # c[k] = sum_j a[j + s] b[j] with s = k - (n_b - 1): device sample j sits at reference sample j + s
+    c = correlate(a, b, mode="full", method="fft")
+    n = correlate(np.ones(a.size), np.ones(n_b), mode="full", method="fft")
+    sa, saa = _windowed_sums(a, n_b)
+    sb, sbb = _windowed_sums(b[::-1], a.size)  # the overlapped part of b, by the same lag index
+    sb, sbb = sb[::-1], sbb[::-1]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        var = (saa - sa * sa / n) * (sbb - sb * sb / n)
+        r = (c - sa * sb / n) / np.sqrt(np.where(var > 0, var, np.nan))
+    lo = int(np.ceil(min_overlap_frac * min(a.size, n_b)))
+    r[np.rint(n) < lo] = np.nan
+    if not np.isfinite(r).any():
+        raise SyncError("coarse clock search: no lag with enough overlap (or a constant rate)")
+    k = int(np.nanargmax(r))
+    valid = np.flatnonzero(np.isfinite(r))
+    s = k - (n_b - 1)
+    return float(ga[0] - gb[0] + s * step_s), float(r[k]), k in (valid[0], valid[-1])
+
+
+def start_time_offset(reference: Stream, device: Stream) -> float | None:
+    """The offset the two logs' UTC columns give (device time + offset = reference time), or None."""
+    offs = []
+    for s in (reference, device):
+        if "utc_time" not in s.data.columns:
+            return None
+        u = s.column("utc_time")
+        ok = np.isfinite(u)
+        if not ok.any():
+            return None
+        offs.append(float(np.median(s.t[ok] - u[ok])))
+    return offs[0] - offs[1]
+
+
+def _default_lag(reference: Stream, device: Stream, max_lag_s: float | None) -> float:
+    span = min(float(reference.t[-1] - reference.t[0]), float(device.t[-1] - device.t[0]))
+    return max_lag_s if max_lag_s is not None else min(10.0, span / 6.0)
+
+
+def _where_to_look(reference: Stream, device: Stream, approx: float | None, max_lag: float,
+                   key: str) -> tuple[float, str]:
+    """Centre of the fine search and how it was found."""
+    if approx is not None:
+        return approx, key
+    utc = start_time_offset(reference, device)
+    if utc is not None:
+        return utc, "UTC start times"
+    off, _, at_edge = coarse_offset(reference, device)
+    if at_edge:
+        raise SyncError(f"coarse clock search: the best lag of {device.source!r} ({off:+.1f} s) is at the edge of "
+                        f"the overlap searched; set {key}")
+    return (0.0, "search around 0") if abs(off) < max_lag else (off, "coarse search over the overlap")
+
+
+def _tie(reference: Stream, device: Stream, *, approx: float | None, max_lag_s: float | None,
+         windows: int | None, rate_span_s: float, key: str) -> tuple[ClockMap, str]:
+    max_lag = _default_lag(reference, device, max_lag_s)
+    centre, how = _where_to_look(reference, device, approx, max_lag, key)
+    span = min(float(reference.t[-1] - reference.t[0]), float(device.t[-1] - device.t[0]))
+    n_win = windows if windows is not None else (2 if span >= rate_span_s else 1)
+    clock = fit_clock_by_correlation(reference, device, max_lag_s=max_lag, n_windows=n_win, approx_offset_s=centre,
+                                     edge_hint=f"set {key}")
+    return clock, how
+
+
+def _segment_streams(s: Stream) -> list[tuple[int, float, float, Stream]]:
+    segs = s.meta.get("segments") or []
+    out = []
+    for g in segs:
+        sel = (s.t >= float(g["t_start_s"])) & (s.t <= float(g["t_end_s"]))
+        out.append((int(g["segment"]), float(g["t_start_s"]), float(g["t_end_s"]), s.replace(data=s.data[sel])))
+    return out
+
+
+def _tie_segments(reference: Stream, dev: str, s: Stream, *, approx: float | None, max_lag_s: float | None,
+                  windows: int | None, rate_span_s: float, key: str) -> tuple[SegmentTie, ...]:
+    ties = []
+    for k, t0, t1, part in _segment_streams(s):
+        try:
+            _, r, _ = coarse_offset(reference, part, min_overlap_frac=0.9)
+            if r < MIN_CORRELATION:
+                raise SyncError(f"its angular rate correlates with the reference's by {r:.2f} at best "
+                                f"(< {MIN_CORRELATION})")
+            clock, _ = _tie(reference, part, approx=approx if k == 0 else None, max_lag_s=max_lag_s,
+                            windows=windows, rate_span_s=rate_span_s, key=key)
+            ties.append(SegmentTie(k, t0, t1, clock))
+        except SyncError as err:
+            ties.append(SegmentTie(k, t0, t1, None, str(err)))
+    if all(t.clock is None for t in ties):
+        raise SyncError(f"no recording of {dev!r} overlaps the reference IMU's: "
+                        + "; ".join(f"segment {t.segment}: {t.why}" for t in ties))
+    return tuple(ties)
+
+
+def tie_imus(
+    reference: Stream,
+    imus: Mapping[str, Stream],
+    *,
+    reference_id: str = "ship",
+    approx_offsets: Mapping[str, float | None] | None = None,
+    max_lag_s: float | None = None,
+    windows: int | None = None,
+    rate_span_s: float = 60.0,
+) -> ImuTies:
+    """Clock maps of other IMU logs onto the reference IMU, their clocks starting anywhere.
+
+    Parameters
+    ----------
+    reference : Stream
+        The reference IMU (``gyr_*``, rad/s), its own clock.
+    imus : mapping of device id -> Stream
+        Per other IMU the stream to correlate (same columns, device clock);
+        an entry named ``reference_id`` is ignored.
+    reference_id : str
+        Id of the reference IMU (its map is the identity).
+    approx_offsets : mapping of device id -> float, optional
+        ``[[imu]].approx_offset_s``: trial time minus device time, roughly, s.
+    max_lag_s : float, optional
+        Half-width of the fine search (default a sixth of the shorter record, at most 10 s).
+    windows : int, optional
+        Correlation windows (default 2 from a ``rate_span_s`` record on, else 1).
+    rate_span_s : float
+        Shortest record for which two windows fit a rate.
+
+    Returns
+    -------
+    ImuTies
+        ``methods`` names, under ``"search"``, where the fine search was
+        centred when not around 0 (the key, "UTC start times", "coarse
+        search over the overlap", "per recording"). A restarted log's map
+        is that of its first tied segment; every segment is in ``segments``.
+
+    Raises
+    ------
+    SyncError
+        A peak at the edge of a search (naming ``[[imu]].approx_offset_s``),
+        records that do not overlap, no segment of a log tied.
+    """
+    approx = dict(approx_offsets or {})
+    clocks: dict[str, ClockMap] = {reference_id: ClockMap(0.0, 1.0)}
+    methods: list[dict[str, str]] = []
+    segments: dict[str, tuple[SegmentTie, ...]] = {}
+    for dev, s in imus.items():
+        if dev == reference_id:
+            continue
+        key = f"[[imu]].approx_offset_s of {dev!r}"
+        kw: dict[str, Any] = dict(max_lag_s=max_lag_s, windows=windows, rate_span_s=rate_span_s, key=key)
+        if len(s.meta.get("segments") or []) > 1:
+            segments[dev] = _tie_segments(reference, dev, s, approx=approx.get(dev), **kw)
+            clocks[dev] = next(t.clock for t in segments[dev] if t.clock is not None)
+            how = "per recording"
+        else:
+            clocks[dev], how = _tie(reference, s, approx=approx.get(dev), **kw)
+        method = {"device": dev, "method": "angular-rate correlation", "using": s.source}
+        methods.append(method if how == "search around 0" else method | {"search": how})
+    return ImuTies(clocks, tuple(methods), segments)
+
+
+def segments_to_trial_clock(stream: Stream, ties: Sequence[SegmentTie]) -> Stream:
+    """A restarted log on the trial clock: each tied segment by its own map, the others left out.
+
+    Returns
+    -------
+    Stream
+        Index the trial clock, ``t_device`` its first column, ``meta["clock"] = "trial"``,
+        ``meta["segments_outside"]`` the segments left out.
+
+    Raises
+    ------
+    SyncError
+        Two tied segments overlap on the trial clock.
+    """
+    parts = []
+    for tie in ties:
+        if tie.clock is None:
+            continue
+        sel = (stream.t >= tie.t_start_s) & (stream.t <= tie.t_end_s)
+        df = stream.data[sel].copy()
+        df.insert(0, "t_device", stream.t[sel])
+        df.index = tie.clock.to_trial(stream.t[sel])
+        parts.append(df)
+    import pandas as pd
+
+    data = pd.concat(parts).sort_index()
+    if not np.all(np.diff(data.index.to_numpy()) > 0):
+        raise SyncError(f"{stream.source!r}: two recordings of the log overlap on the trial clock")
+    data.index.name = "t"
+    outside = [t.to_dict() for t in ties if t.clock is None]
+    return Stream(data, {"t_device": "s", **stream.units}, stream.frame, stream.source,
+                  {**stream.meta, "clock": "trial", "segments_outside": outside})
