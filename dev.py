@@ -94,6 +94,11 @@ def test(rest: list[str]) -> int:
     return 0
 
 
+#: the inputs `bench all` writes once (bench/_work/, kept between runs) before the timed benchmarks
+BENCH_PREPARE: tuple[tuple[str, ...], ...] = (
+    ("bench_video", "--prepare", "--durations", "30", "90"),
+    ("bench_end_to_end", "--prepare", "--duration", "30"),
+)
 #: what `bench all` runs: every benchmark, at least 3 alternated rounds, the settings its README row states
 BENCH_ALL: tuple[tuple[str, ...], ...] = (
     ("bench_posture", "--rounds", "5"),
@@ -120,6 +125,12 @@ def bench(rest: list[str]) -> int:
     py = setup("test,bench", BENCH_VENV)
     if rest[0] != "all":
         return run([str(py), str(ROOT / "bench" / f"{rest[0]}.py"), *rest[1:]])
+    t0 = time.perf_counter()
+    for name, *args in BENCH_PREPARE:
+        if run([str(py), str(ROOT / "bench" / f"{name}.py"), *args]) != 0:
+            print(f"error: preparing bench {name} failed", file=sys.stderr)
+            return 1
+    print(f"inputs ready ({time.perf_counter() - t0:.0f} s; written once, then reused)", flush=True)
     t_all = time.perf_counter()
     spent = []
     for name, *args in BENCH_ALL:

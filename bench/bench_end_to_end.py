@@ -79,8 +79,11 @@ def main() -> None:
     ap = h.options(__doc__, warmup=0)
     ap.add_argument("--duration", type=float, default=30.0)
     ap.add_argument("--jobs", type=int, default=1, help="also run trialproc with the cameras in N processes (> 1)")
+    ap.add_argument("--prepare", action="store_true", help="only write the trial (cached), no timing")
     a = ap.parse_args()
     trial = prepare(a.duration)
+    if a.prepare:
+        return
     cams, others = media_files(trial)
     for p in (*cams, *others):
         p.read_bytes()  # in the page cache for every case alike

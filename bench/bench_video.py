@@ -208,10 +208,13 @@ def main() -> None:
     ap.add_argument("--durations", type=float, nargs="+", default=[30.0, 90.0], help="seconds of video per camera")
     ap.add_argument("--decode-only", action="store_true", help="also time trialproc's decoding alone")
     ap.add_argument("--no-deinterlace", action="store_true")
+    ap.add_argument("--prepare", action="store_true", help="only render and encode the videos (cached), no timing")
     a = ap.parse_args()
     if ffmpeg_exe() is None:
         sys.exit("needs the ffmpeg binary of imageio-ffmpeg")
     paths = videos(a.durations)
+    if a.prepare:
+        return
     rep = h.Report("bench_video", "LED stage against ffmpeg decode-only, process for process (one decoder thread each)")
     for d in a.durations:
         bench_led(rep, d, paths[d], a)
