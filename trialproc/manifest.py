@@ -514,6 +514,20 @@ def _rotation(sec: _Section, k: str) -> tuple[tuple[float, float, float], ...]:
     return (r0, r1, r2)
 
 
+def _has_key(doc: Any, dotted: str) -> bool:
+    """Whether a dotted key like ``imu[0].position_m`` is set in the parsed document."""
+    node = doc
+    for part in dotted.split("."):
+        name, _, index = part.partition("[")
+        node = node.get(name) if isinstance(node, dict) else None
+        if index:
+            k = int(index.rstrip("]"))
+            node = node[k] if isinstance(node, list) and k < len(node) else None
+        if node is None:
+            return False
+    return True
+
+
 def _table(doc: Mapping[str, Any], k: str, path: Path, required: bool = False) -> _Section:
     v = doc.get(k)
     if v is None:
@@ -543,6 +557,11 @@ def parse_manifest(doc: Mapping[str, Any], path: str | Path, *, check_files: boo
             raise ManifestError(k, "one of the sections " + ", ".join(sorted(known)), f"{k} (unknown section)", path)
 
     t = _table(doc, "trial", path, required=True)
+    if "draft" in t.doc:  # written by `trialproc init`: the values a person must supply
+        listed = t.doc["draft"] if isinstance(t.doc["draft"], list) else []
+        todo = [str(k) for k in listed if not _has_key(doc, str(k))]
+        raise t.err("draft", (f"{', '.join(todo)} filled in, then" if todo else "every value filled in:")
+                    + " [trial].draft deleted", "a draft written by trialproc init")
     date = t.get("date")
     if not isinstance(date, _dt.date) or isinstance(date, _dt.datetime):
         raise t.err("date", "a TOML date like 2010-06-12", date)
