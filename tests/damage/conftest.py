@@ -52,6 +52,17 @@ def _motion(d: Path) -> Path:
     return p
 
 
+def _video(d: Path) -> Path:
+    from trialproc.io.video import write_video_mjpeg
+
+    rng = np.random.default_rng(5)
+    frames = [np.clip(rng.normal(60, 8, (48, 64)) + 150 * (np.hypot(*np.mgrid[-24:24, -32:32]) < 3 + i % 4), 0, 255)
+              .astype(np.uint8) for i in range(20)]
+    p = d / "cam.avi"
+    write_video_mjpeg(p, frames, fps=25.0)
+    return p
+
+
 @pytest.fixture(scope="session")
 def seed_files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     """Format name -> a small sound file of it."""
@@ -61,7 +72,7 @@ def seed_files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     calib = next((ROOT / "calibration" / "opencv-left-sample").glob("*.toml"))
     return {"ascii": _ascii(d), "mtb": mtb, "mcap": bag, "markers_csv": csv, "c3d": c3d, "motion_csv": _motion(d),
             "rao": ROOT / "trialproc" / "data" / "rao_purse_seiner_16m.csv", "calibration": calib,
-            "manifest": SAMPLE / "trial.toml"}
+            "manifest": SAMPLE / "trial.toml", "video": _video(d)}
 
 
 @pytest.fixture(scope="session")

@@ -65,11 +65,20 @@ def _manifest(p: Path) -> Any:
     return load_manifest(p, check_files=False)
 
 
+def _video(p: Path) -> Any:
+    from trialproc.io.video import iter_fields
+    from trialproc.types import DamageCounter
+
+    dmg = DamageCounter(p.name)
+    n = sum(1 for _ in iter_fields(p, damage=dmg))
+    return n, dmg.freeze()
+
+
 #: (seed format, reader)
 READERS: list[tuple[str, Callable[[Path], Any]]] = [
     ("ascii", _imu_log), ("ascii", _imu_log_strict), ("mtb", _imu_log), ("mtb", _imu_log_strict),
     ("mcap", _imu_log), ("markers_csv", _markers), ("c3d", _markers), ("motion_csv", _motion), ("rao", _rao),
-    ("calibration", _calibration), ("manifest", _manifest),
+    ("calibration", _calibration), ("manifest", _manifest), ("video", _video),
 ]
 #: readers with a known bug this test found, in code kept elsewhere: (format, reader name) -> (exception, what)
 KNOWN: dict[tuple[str, str], tuple[type[BaseException], str]] = {
