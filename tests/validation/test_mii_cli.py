@@ -90,7 +90,8 @@ def test_cli_json_matches_library(tmp_path: Path, capsys: pytest.CaptureFixture[
     assert main(["mii", str(p), "--h", "1.0", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     motion, _ = read_motion_csv(p)
-    ref = mii.count_mii(motion, params=mii.MIIParameters(height_m=1.0))
+    # the CLI's default facing is the manifest's ([subject].facing = "port")
+    ref = mii.count_mii(motion, params=mii.MIIParameters(height_m=1.0, facing_rad=mii.FACING_RAD["port"]))
     for name in ("tipping_port", "tipping_starboard", "sliding_port"):
         assert out["estimators"][name]["count"] == ref.estimators[name].count
     assert out["estimators"]["tipping_port"]["count"] > 5  # the record does trip the estimator

@@ -31,6 +31,7 @@ COMMANDS = (
     "synth",
     "com",
     "mii",
+    "export",
     "campaign",
 )
 

@@ -1,14 +1,22 @@
-"""``out/trial.mcap``: every stream on the trial clock, for Foxglove.
+"""``out/trial.mcap``: the trial for Foxglove and ROS users.
 
 One channel per stream (JSON messages, a JSON Schema whose field descriptions
-carry the units), camera calibrations as ``foxglove.CameraCalibration``,
-camera poses as ``foxglove.FrameTransform``, 3D LED/marker trajectories as
-``foxglove.SceneUpdate``, optionally decimated video as
-``foxglove.CompressedImage``. The file is chunked, zstd-compressed and indexed
-(the mcap library's defaults), so viewers seek by time.
+carry the units): ``/streams/<name>`` for the streams on the trial clock,
+``/device_clock/<name>`` for those on a clock of their own (a device's before
+synchronisation, the static capture's), whose schema names that clock. Camera
+calibrations as ``foxglove.CameraCalibration`` and the cameras' poses as
+``foxglove.FrameTransform`` in the ROS convention (``<cam>`` x forward, y
+left, z up; ``<cam>_optical`` z forward, x right, y down, the frame of the
+calibration and the images); moving frames (``world -> ship``, ``ship ->
+person``) on ``/tf``; the GPS track as ``foxglove.LocationFix`` on ``/gps``;
+3D LED/marker trajectories as ``foxglove.SceneUpdate``; decimated video as
+``foxglove.CompressedImage`` (JPEG). The file is chunked, zstd-compressed and
+indexed (the mcap library's defaults), so viewers seek by time.
 
-Log times are nanoseconds since the Unix epoch: ``t0_unix_s`` (the trial's
-start, from the manifest date or GPS) plus the trial time.
+Log times are nanoseconds since the Unix epoch: ``t0_unix_s`` plus the trial
+time. ``t0_unix_s`` is absolute (UTC) when the logs hold UTC
+(:func:`t0_unix_from_streams`), else midnight UTC of the manifest's date; the
+file's ``time_base`` metadata says which.
 """
 
 from __future__ import annotations
@@ -29,8 +37,14 @@ from numpy.typing import NDArray
 from ..types import Stream
 from .atomic import atomic_path
 
-__all__ = ["CameraEntry", "Trajectory", "ImageFrame", "write_trial_mcap", "FOXGLOVE_SCHEMAS", "read_mcap_cameras",
-           "trajectories_from_streams", "t0_unix_from_date"]
+__all__ = ["CameraEntry", "Trajectory", "ImageFrame", "TransformTrack", "GpsTrack", "write_trial_mcap",
+           "FOXGLOVE_SCHEMAS", "read_mcap_cameras", "trajectories_from_streams", "t0_unix_from_date",
+           "t0_unix_from_streams", "stream_clock", "read_video_frames", "R_BODY_FROM_OPTICAL", "TRIAL_CLOCK"]
+
+#: the clock every trial-clock stream is on (``meta["clock"]`` of synchronised streams)
+TRIAL_CLOCK = "trial"
+#: ROS camera body frame (x forward, y left, z up) from the optical frame (z forward, x right, y down), REP 103
+R_BODY_FROM_OPTICAL = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 
 _TIME = {
     "type": "object",
@@ -93,6 +107,19 @@ FOXGLOVE_SCHEMAS: Mapping[str, dict[str, Any]] = {
             },
         },
     },
+    "foxglove.LocationFix": {
+        "title": "foxglove.LocationFix",
+        "type": "object",
+        "properties": {
+            "timestamp": _TIME,
+            "frame_id": {"type": "string"},
+            "latitude": {"type": "number", "description": "deg"},
+            "longitude": {"type": "number", "description": "deg"},
+            "altitude": {"type": "number", "description": "m"},
+            "position_covariance": {"type": "array", "items": {"type": "number"}, "minItems": 9, "maxItems": 9},
+            "position_covariance_type": {"type": "integer", "minimum": 0, "maximum": 3},
+        },
+    },
     "foxglove.CompressedImage": {
         "title": "foxglove.CompressedImage",
         "type": "object",
@@ -139,6 +166,29 @@ class ImageFrame:
     jpeg: bytes
 
 
+@dataclass(frozen=True)
+class TransformTrack:
+    """A moving frame: ``child`` in ``parent`` at trial times ``t`` (n,), translation ``xyz`` (n, 3) m,
+    rotation ``q`` (n, 4) as ``w, x, y, z`` (parent from child)."""
+
+    parent: str
+    child: str
+    t: NDArray[np.float64]
+    xyz: NDArray[np.float64]
+    q: NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class GpsTrack:
+    """GPS fixes at trial times ``t``: latitude, longitude (deg, WGS-84), altitude (m)."""
+
+    frame_id: str
+    t: NDArray[np.float64]
+    lat: NDArray[np.float64]
+    lon: NDArray[np.float64]
+    alt: NDArray[np.float64]
+
+
 @dataclass
 class McapSummary:
     """What was written: channel topic -> message count, and the time range (ns)."""
@@ -153,12 +203,29 @@ def _stamp(ns: int) -> dict[str, int]:
     return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
 
 
-def _stream_schema(name: str, s: Stream) -> dict[str, Any]:
-    props: dict[str, Any] = {"t": {"type": "number", "description": "trial time [s]"}}
+def stream_clock(name: str, s: Stream, names: set[str]) -> str:
+    """The clock a stream's ``t`` is on: :data:`TRIAL_CLOCK`, or the name of its own clock.
+
+    ``meta["clock"]`` when the stream says; else a device clock when the
+    stream has a synchronised twin (``<name>_trial``, ``<device stream>__<id>``)
+    or is named ``*_device``; else the trial clock (streams derived after the sync).
+    """
+    clock = s.meta.get("clock")
+    if isinstance(clock, str) and clock:
+        return clock
+    base = name.split("__", 1)[0]
+    if name.endswith("_device") or f"{base}_trial" in names:
+        return f"device clock of {s.source}"
+    return TRIAL_CLOCK
+
+
+def _stream_schema(name: str, s: Stream, clock: str) -> dict[str, Any]:
+    when = "trial time [s]" if clock == TRIAL_CLOCK else f"time on the {clock} [s], NOT the trial clock"
+    props: dict[str, Any] = {"t": {"type": "number", "description": when}}
     for c in s.data.columns:
         props[str(c)] = {"type": ["number", "null"], "description": f"[{s.units[c]}] frame {s.frame}"}
     return {"title": f"trialproc.{name}", "type": "object", "properties": props,
-            "description": f"{name} from {s.source}; frame {s.frame}"}
+            "description": f"{name} from {s.source}; frame {s.frame}; clock: {clock}"}
 
 
 def _stream_messages(topic: str, s: Stream, t0_ns: int) -> Iterator[tuple[int, str, bytes]]:
@@ -199,9 +266,25 @@ def write_trial_mcap(
     cameras: Sequence[CameraEntry] = (),
     trajectories: Sequence[Trajectory] = (),
     images: Sequence[ImageFrame] = (),
+    transforms: Sequence[TransformTrack] = (),
+    gps: GpsTrack | None = None,
     metadata: Mapping[str, str] | None = None,
 ) -> McapSummary:
-    """Write the trial MCAP atomically; returns the message count per topic and the time range."""
+    """Write the trial MCAP atomically; returns the message count per topic and the time range.
+
+    Parameters
+    ----------
+    path : path-like
+        The file to write.
+    streams : mapping of name to Stream
+        Each on its own channel (the topic names its clock, :func:`stream_clock`).
+    t0_unix_s : float
+        Unix time (s, UTC) of trial time 0.
+    cameras, trajectories, images, transforms, gps
+        Camera calibrations and poses, 3D points, JPEG frames, moving frames, GPS fixes (trial clock).
+    metadata : mapping, optional
+        The ``trial`` metadata record (``time_base`` says where ``t0_unix_s`` comes from).
+    """
     from mcap.writer import Writer
 
     path = Path(path)
@@ -221,24 +304,31 @@ def write_trial_mcap(
             return channels[topic]
 
         sources: list[Iterator[tuple[int, str, bytes]]] = []
+        names = set(streams)
         for name, s in streams.items():
-            sid = w.register_schema(f"trialproc.{name}", "jsonschema", json.dumps(_stream_schema(name, s)).encode())
-            topic = f"/streams/{name}"
+            clock = stream_clock(name, s, names)
+            schema = json.dumps(_stream_schema(name, s, clock)).encode()
+            sid = w.register_schema(f"trialproc.{name}", "jsonschema", schema)
+            topic = f"/streams/{name}" if clock == TRIAL_CLOCK else f"/device_clock/{name}"
             channel(topic, sid)
             sources.append(_stream_messages(topic, s, t0_ns))
         static = list(_camera_messages(cameras, t0_ns)) + list(_trajectory_messages(trajectories, t0_ns))
         static += [(t0_ns + int(round(im.t * 1e9)), f"/camera/{im.camera}/image",
-                    json.dumps({"timestamp": _stamp(t0_ns + int(round(im.t * 1e9))), "frame_id": im.camera,
-                                "format": "jpeg", "data": base64.b64encode(im.jpeg).decode()}).encode())
+                    json.dumps({"timestamp": _stamp(t0_ns + int(round(im.t * 1e9))),
+                                "frame_id": f"{im.camera}_optical", "format": "jpeg",
+                                "data": base64.b64encode(im.jpeg).decode()}).encode())
                    for im in images]
         static.sort(key=lambda x: x[0])
         sources.append(iter(static))
+        sources += [_transform_messages(tr, t0_ns) for tr in transforms]
+        if gps is not None:
+            sources.append(_gps_messages(gps, t0_ns))
         kinds = {"calibration": "foxglove.CameraCalibration", "tf": "foxglove.FrameTransform",
-                 "scene": "foxglove.SceneUpdate", "image": "foxglove.CompressedImage"}
+                 "scene": "foxglove.SceneUpdate", "image": "foxglove.CompressedImage", "gps": "foxglove.LocationFix"}
         first, last = None, None
         for ns, topic, data in heapq.merge(*sources, key=lambda x: x[0]):
             if topic not in channels:
-                kind = "tf" if topic == "/tf" else topic.rsplit("/", 1)[-1]
+                kind = topic.rsplit("/", 1)[-1]
                 channel(topic, fox[kinds.get(kind, "foxglove.SceneUpdate")])
             seq = summary.counts.get(topic, 0)
             w.add_message(channels[topic], log_time=ns, data=data, publish_time=ns, sequence=seq)
@@ -254,14 +344,37 @@ def _camera_messages(cameras: Sequence[CameraEntry], t0_ns: int) -> Iterator[tup
     for c in cameras:
         K = np.asarray(c.K, dtype=float)
         P = np.hstack([K, np.zeros((3, 1))])
-        cal = {"timestamp": _stamp(t0_ns), "frame_id": c.id, "width": int(c.width), "height": int(c.height),
+        optical = f"{c.id}_optical"
+        cal = {"timestamp": _stamp(t0_ns), "frame_id": optical, "width": int(c.width), "height": int(c.height),
                "distortion_model": "plumb_bob", "D": [float(x) for x in c.dist], "K": K.ravel().tolist(),
                "R": np.eye(3).ravel().tolist(), "P": P.ravel().tolist()}
         yield t0_ns, f"/camera/{c.id}/calibration", json.dumps(cal).encode()
         p = np.asarray(c.position_m, dtype=float)
+        # the pose is of the optical frame (OpenCV's camera axes); the ROS body frame sits between it and the ship
+        R_ship_from_body = np.asarray(c.R_ship_from_camera, dtype=float) @ R_BODY_FROM_OPTICAL.T
         tf = {"timestamp": _stamp(t0_ns), "parent_frame_id": "ship", "child_frame_id": c.id,
-              "translation": {"x": p[0], "y": p[1], "z": p[2]}, "rotation": _rot_to_quat(c.R_ship_from_camera)}
+              "translation": {"x": p[0], "y": p[1], "z": p[2]}, "rotation": _rot_to_quat(R_ship_from_body)}
         yield t0_ns, "/tf", json.dumps(tf).encode()
+        tf = {"timestamp": _stamp(t0_ns), "parent_frame_id": c.id, "child_frame_id": optical,
+              "translation": {"x": 0.0, "y": 0.0, "z": 0.0}, "rotation": _rot_to_quat(R_BODY_FROM_OPTICAL)}
+        yield t0_ns, "/tf", json.dumps(tf).encode()
+
+
+def _transform_messages(tr: TransformTrack, t0_ns: int) -> Iterator[tuple[int, str, bytes]]:
+    for t, p, q in zip(tr.t, tr.xyz, tr.q, strict=True):
+        ns = t0_ns + int(round(float(t) * 1e9))
+        msg = {"timestamp": _stamp(ns), "parent_frame_id": tr.parent, "child_frame_id": tr.child,
+               "translation": {"x": float(p[0]), "y": float(p[1]), "z": float(p[2])},
+               "rotation": {"x": float(q[1]), "y": float(q[2]), "z": float(q[3]), "w": float(q[0])}}
+        yield ns, "/tf", json.dumps(msg, separators=(",", ":")).encode()
+
+
+def _gps_messages(g: GpsTrack, t0_ns: int) -> Iterator[tuple[int, str, bytes]]:
+    for t, lat, lon, alt in zip(g.t, g.lat, g.lon, g.alt, strict=True):
+        ns = t0_ns + int(round(float(t) * 1e9))
+        msg = {"timestamp": _stamp(ns), "frame_id": g.frame_id, "latitude": float(lat), "longitude": float(lon),
+               "altitude": float(alt), "position_covariance": [0.0] * 9, "position_covariance_type": 0}
+        yield ns, "/gps", json.dumps(msg, separators=(",", ":")).encode()
 
 
 def _trajectory_messages(trajs: Sequence[Trajectory], t0_ns: int) -> Iterator[tuple[int, str, bytes]]:
@@ -317,5 +430,68 @@ def trajectories_from_streams(streams: Mapping[str, Stream]) -> list[Trajectory]
 
 
 def t0_unix_from_date(date: dt.date) -> float:
-    """Unix time (s) of midnight UTC of the trial's date: where the MCAP's trial clock starts."""
+    """Unix time (s) of midnight UTC of the trial's date: where the MCAP's trial clock starts without UTC."""
     return dt.datetime(date.year, date.month, date.day, tzinfo=dt.UTC).timestamp()
+
+
+def t0_unix_from_streams(streams: Mapping[str, Stream], date: dt.date) -> tuple[float, str]:
+    """Unix time (s) of trial time 0 and where it comes from.
+
+    From the UTC the logs hold (a trial-clock stream with a ``utc_time``
+    column, s since the Unix epoch, e.g. the MTi-G's GPS time): the median of
+    ``utc_time - t`` over the valid samples; else midnight UTC of ``date``.
+    """
+    names = set(streams)
+    for name, s in streams.items():
+        if "utc_time" not in s.data.columns or stream_clock(name, s, names) != TRIAL_CLOCK:
+            continue
+        d = s.column("utc_time") - s.t
+        d = d[np.isfinite(d)]
+        if len(d):
+            return float(np.median(d)), f"UTC from {name}.utc_time (GPS time of the log)"
+    return t0_unix_from_date(date), "midnight UTC of the manifest's date (the logs hold no UTC)"
+
+
+def read_video_frames(path: str | Path, *, camera: str, rate_hz: float, width_px: int,
+                      to_trial: tuple[float, float] = (0.0, 1.0), quality: int = 70) -> list[ImageFrame]:
+    """Frames of a camera's video at about ``rate_hz``, scaled to ``width_px`` wide, as JPEG on the trial clock.
+
+    Parameters
+    ----------
+    path : path-like
+        The video file.
+    camera : str
+        The camera's id (the images go to ``/camera/<id>/image``).
+    rate_hz : float
+        Pictures per second kept: the first frame at or after each 1/rate_hz step of the video's time.
+    width_px : int
+        Width of the pictures (height in proportion); no upscaling.
+    to_trial : (offset_s, rate)
+        The camera's clock map: trial time = offset + rate x video time.
+    quality : int
+        JPEG quality, 1-100.
+    """
+    import av
+    import cv2
+
+    offset, rate = to_trial
+    out: list[ImageFrame] = []
+    due = -math.inf  # the next picture is the first frame at or after this video time
+    with av.open(str(path)) as container:
+        vs = container.streams.video[0]
+        fps = float(vs.average_rate or 25)
+        for i, frame in enumerate(container.decode(vs)):
+            t_video = float(frame.pts * vs.time_base) if frame.pts is not None and vs.time_base else i / fps
+            if t_video < due - 1e-9:
+                continue
+            due = t_video if not math.isfinite(due) else due
+            while due <= t_video + 1e-9:  # a fixed grid from the first frame: the rate does not drift
+                due += 1.0 / rate_hz
+            img: Any = frame.to_ndarray(format="bgr24")
+            h, w = img.shape[:2]
+            if w > width_px:
+                img = cv2.resize(img, (width_px, max(2, round(h * width_px / w))), interpolation=cv2.INTER_AREA)
+            ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
+            if ok:
+                out.append(ImageFrame(camera, offset + rate * t_video, buf.tobytes()))
+    return out
