@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import textwrap
 import warnings
 from pathlib import Path
 
@@ -50,6 +49,13 @@ def test_inspect_on_a_folder_says_it_is_a_folder(tmp_path: Path, capsys: pytest.
     assert _one_line(capsys) == f"error: {tmp_path / 'imu'}: is a folder, not a file"
 
 
+def _minimal_trial(root: Path) -> None:
+    """A trial folder for stages that read nothing: the least trial.toml, one IMU file."""
+    (root / "ship.txt").write_text("x")
+    (root / "trial.toml").write_text('[trial]\nid = "s"\ndate = 2010-06-12\n[subject]\nmass_kg = 70\n'
+                                     'height_m = 1.7\n[[imu]]\nid = "ship"\nfile = "ship.txt"\n')
+
+
 def _noisy(ctx: StageContext) -> StageOutput:
     empty = np.array([], dtype=float)
     mean = float(np.nanmean(empty))  # "Mean of empty slice"
@@ -64,18 +70,7 @@ def _half_of_nan(x: float) -> float:
 
 def test_numerical_warnings_of_a_stage_go_to_the_log_not_stderr(tmp_path: Path, capfd: pytest.CaptureFixture[str],
                                                                   caplog: pytest.LogCaptureFixture) -> None:
-    (tmp_path / "ship.txt").write_text("x")
-    (tmp_path / "trial.toml").write_text(textwrap.dedent('''
-        [trial]
-        id = "w"
-        date = 2010-06-12
-        [subject]
-        mass_kg = 70
-        height_m = 1.7
-        [[imu]]
-        id = "ship"
-        file = "ship.txt"
-    '''))
+    _minimal_trial(tmp_path)
     table = {"noisy": Stage("noisy", _noisy)}
     with warnings.catch_warnings():
         warnings.simplefilter("default")  # as a user's interpreter shows them
@@ -102,9 +97,7 @@ def test_a_solver_that_does_not_converge_is_one_line_not_a_traceback(tmp_path: P
                                                                       capsys: pytest.CaptureFixture[str]) -> None:
     from trialproc.errors import ProcessingError
 
-    (tmp_path / "ship.txt").write_text("x")
-    (tmp_path / "trial.toml").write_text('[trial]\nid = "s"\ndate = 2010-06-12\n[subject]\nmass_kg = 70\n'
-                                         'height_m = 1.7\n[[imu]]\nid = "ship"\nfile = "ship.txt"\n')
+    _minimal_trial(tmp_path)
     table = {"solve": Stage("solve", _singular)}
     with pytest.raises(ProcessingError, match=r"^stage solve failed: a linear-algebra solution did not converge "
                                               r"\(SVD did not converge\), its input is degenerate or holds "
