@@ -32,21 +32,14 @@ def images(shared_data: Path) -> list[tuple[str, np.ndarray]]:
 
 @pytest.fixture(scope="module")
 def views(images) -> list[TargetView]:  # noqa: ANN001
-    out = [detect_target(img, square_m=0.025, label=n) for n, img in images]
+    """The first five photographs' views (the clean 13 pass every gate: test_calibrate.py)."""
+    out = [detect_target(img, square_m=0.025, label=n) for n, img in images[:5]]
     assert all(v is not None for v in out)
     return [v for v in out if v is not None]
 
 
 def _gate_names(res) -> list[str]:  # noqa: ANN001
     return [line.split(":")[0] for line in res.failed_gates]
-
-
-def test_the_clean_set_passes_every_gate(views) -> None:  # noqa: ANN001
-    res = calibrate_camera(views)
-    assert res.failed_gates == []
-    figures = {g.name: g.value for g in res.gates}
-    assert figures["rms"] < 0.25 and figures["views"] == 13 and 0.6 < figures["coverage"] < 0.8
-    assert figures["tilt"] > 50 and figures["stability"] < 3
 
 
 def test_too_few_views(views) -> None:  # noqa: ANN001
@@ -81,7 +74,7 @@ def test_too_large_subpix_window_refused(images) -> None:  # noqa: ANN001
 
 def test_blurred_and_combed_views_are_refused_with_the_reason(images) -> None:  # noqa: ANN001
     frames = []
-    for i, (n, img) in enumerate(images):
+    for i, (n, img) in enumerate(images[:10]):
         if i % 2 == 0:
             frames.append((n, cv2.GaussianBlur(img, (0, 0), 1.5)))
         elif i in (1, 3):
@@ -90,13 +83,13 @@ def test_blurred_and_combed_views_are_refused_with_the_reason(images) -> None:  
             frames.append((n, combed))
         else:
             frames.append((n, img))
-    with pytest.raises(CalibrationRefusedError, match="views: 4 view") as err:
-        calibrate_from_frames(iter(frames), TARGET, refuse_poor=True)
+    with pytest.raises(CalibrationRefusedError, match="views: 3 view") as err:
+        calibrate_from_frames(iter(frames), TARGET, refuse_poor=True, bounds=GateBounds(max_loo_shift=100))
     res = err.value.result
-    assert res.n_images == 13 and res.n_found == 13 and len(res.views) == 4
+    assert res.n_images == 10 and res.n_found == 10 and len(res.views) == 3
     blurred = {k: v for k, v in res.refused.items() if v.startswith("blurred")}
     combed = {k: v for k, v in res.refused.items() if v.startswith("combed")}
-    assert sorted(blurred) == [images[i][0] for i in range(0, 13, 2)]
+    assert sorted(blurred) == [images[i][0] for i in range(0, 10, 2)]
     assert sorted(combed) == [images[1][0], images[3][0]]
     assert "edge width" in blurred[images[0][0]] and "> 4 px" in blurred[images[0][0]]
     assert "views" in _gate_names(res)

@@ -51,6 +51,10 @@ def test_matches_opencv_reference_calibration(chess_views) -> None:  # noqa: ANN
     res = calibrate_camera(chess_views)
     assert res.lens is not None and res.lens.free == ("k1", "k2", "p1", "p2", "k3")  # k3 kept by AIC (1.9 sigma)
     assert res.rejected == []  # a clean set loses no view
+    assert res.failed_gates == []  # and passes every quality gate
+    figures = {g.name: g.value for g in res.gates}
+    assert figures["views"] == 13 and 0.6 < figures["coverage"] < 0.8 and figures["tilt"] > 50
+    assert 2.0 < figures["stability"] < 3.0  # leaving left08 out moves cx by 2.5 sigma (calib_gates docstring)
     assert abs(res.rms_px - RMS_REF) < 0.01
     assert np.sum(np.abs(res.model.K - K_REF)) < 10
     assert np.sum(np.abs(res.model.dist - D_REF)) < 0.05
