@@ -28,8 +28,8 @@ import logging
 import shutil
 import subprocess
 from bisect import bisect_left, bisect_right
-from collections.abc import Callable, Iterable, Iterator
-from dataclasses import dataclass
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from dataclasses import dataclass, replace
 from fractions import Fraction
 from pathlib import Path
 from typing import Any
@@ -47,7 +47,10 @@ from .atomic import atomic_path, write_bytes_atomic
 __all__ = [
     "VideoInfo",
     "probe_video",
+    "probe_chunks",
     "iter_fields",
+    "PTS_WRAP_S",
+    "MAX_JOIN_GAP_S",
     "write_video_mjpeg",
     "write_video_h264",
     "write_png",
@@ -56,6 +59,11 @@ __all__ = [
 ]
 
 log = logging.getLogger(__name__)
+
+#: MPEG-TS timestamps are 33-bit counts of a 90 kHz clock: they wrap after this many seconds
+PTS_WRAP_S = 2**33 / 90000
+#: chunks of one recording join within a frame or two; a longer gap between them is refused, s
+MAX_JOIN_GAP_S = 1.0
 
 #: AVFieldOrder (libavcodec) -> temporal order of the fields as displayed
 _AV_FIELD_ORDER = {0: "unknown", 1: "progressive", 2: "tff", 3: "bff", 4: "bff", 5: "tff"}
@@ -200,6 +208,42 @@ def _probe_cv2(p: Path) -> VideoInfo | None:
         cap.release()
 
 
+def probe_chunks(paths: Sequence[str | Path]) -> VideoInfo:
+    """One recording split into chunks (``00000.MTS``, ``00001.MTS``, ...) as one video.
+
+    Parameters
+    ----------
+    paths : sequence of path-like
+        The chunks in recording order.
+
+    Returns
+    -------
+    VideoInfo
+        The first chunk's, with the frame counts and durations summed (None
+        when a chunk does not declare its own).
+
+    Raises
+    ------
+    MissingInputError, FormatError
+        A chunk is missing or unreadable, or the chunks differ in size, rate or codec.
+    """
+    if not paths:
+        raise ParameterError("paths", "needs at least one video file")
+    infos = [probe_video(q) for q in paths]
+    first = infos[0]
+    for info in infos[1:]:
+        got = (info.width, info.height, round(info.frame_rate, 6), info.codec)
+        want = (first.width, first.height, round(first.frame_rate, 6), first.codec)
+        if got != want:
+            raise FormatError(info.path, None, f"chunk is {got[0]}x{got[1]} {got[3]} at {got[2]} frames/s, "
+                              f"{first.path.name} {want[0]}x{want[1]} {want[3]} at {want[2]} frames/s",
+                              "list only the chunks of one camera's recording")
+    frames = [i.n_frames for i in infos if i.n_frames]
+    durations = [i.duration_s for i in infos if i.duration_s is not None]
+    return replace(first, n_frames=sum(frames) if len(frames) == len(infos) else None,
+                   duration_s=float(sum(durations)) if len(durations) == len(infos) else None)
+
+
 def _luma(frame: Any) -> NDArray[np.uint8]:
     """The stored luma plane of a PyAV frame as a (height, width) view (no conversion)."""
     name = frame.format.name
@@ -333,6 +377,46 @@ def _decode_cv2(path: Path) -> Iterator[tuple[NDArray[np.uint8], float] | _Corru
         cap.release()
 
 
+def _decode_chunks(paths: Sequence[Path], nominal_s: float, use_av: bool, threads: int
+                   ) -> Iterator[tuple[NDArray[np.uint8], float] | _Corrupt]:
+    """The frames of chunks one after the other, their timestamps joined and each join checked.
+
+    A chunk's timestamps continue the one before (a camcorder splits one
+    MPEG-TS stream); an MPEG-TS timestamp that wrapped between two chunks
+    (33 bits at 90 kHz, :data:`PTS_WRAP_S`) is unwrapped. A chunk that starts
+    before the end of the one before (the order is wrong, or its clock
+    restarts) or more than :data:`MAX_JOIN_GAP_S` after it is refused; a
+    shorter gap is left to the caller's dropped-frame count.
+    """
+    shift = 0.0
+    prev: tuple[Path, float] | None = None
+    for q in paths:
+        is_ts = q.suffix.lower() in (".mts", ".m2ts", ".ts")
+        joined = prev is None
+        for item in (_decode_av(q, threads) if use_av else _decode_cv2(q)):
+            if isinstance(item, _Corrupt):
+                yield _Corrupt(item.pos, item.time_s + shift, f"{q.name}: {item.error}")
+                continue
+            luma, t = item
+            if not joined and prev is not None:
+                while is_ts and t + shift - prev[1] < -0.5 * PTS_WRAP_S:
+                    shift += PTS_WRAP_S
+                _check_join(prev, q, t + shift, nominal_s)
+                joined = True
+            yield luma, t + shift
+            prev = (q, t + shift)
+
+
+def _check_join(prev: tuple[Path, float], q: Path, t_first: float, nominal_s: float) -> None:
+    d = t_first - prev[1]
+    if d <= 0.25 * nominal_s:
+        raise FormatError(q, None, f"the chunk starts at {t_first:.3f} s, not after the end of {prev[0].name} "
+                          f"({prev[1]:.3f} s)", "list the chunks in recording order, each once")
+    if d > MAX_JOIN_GAP_S:
+        raise FormatError(q, None, f"the chunk starts {d:.3f} s after the end of {prev[0].name}: not the next "
+                          "part of one recording", "list only the consecutive chunks of one recording")
+
+
 def _check_roi(roi: tuple[int, int, int, int] | None, width: int, height: int) -> tuple[int, int, int, int]:
     if roi is None:
         return 0, 0, width, height
@@ -343,7 +427,7 @@ def _check_roi(roi: tuple[int, int, int, int] | None, width: int, height: int) -
 
 
 def iter_fields(
-    path: str | Path,
+    path: str | Path | Sequence[str | Path],
     *,
     field_order: str = "auto",
     roi: tuple[int, int, int, int] | None = None,
@@ -358,8 +442,13 @@ def iter_fields(
 
     Parameters
     ----------
-    path : path-like
-        The video.
+    path : path-like or sequence of path-like
+        The video, or the chunks of one recording in order (``00000.MTS``,
+        ``00001.MTS``, ...): their fields follow each other with timestamps
+        joined and the joins checked (:func:`probe_chunks`; an MPEG-TS
+        timestamp wrap is unwrapped, a chunk out of order or far after the
+        one before is refused, a frame or two missing at a join is counted
+        as ``dropped_frame``).
     field_order : {"auto", "tff", "bff"}
         Which field of each frame comes first. ``"auto"`` reads them as the
         file's interlace flags say (:attr:`VideoInfo.field_order`), top first
@@ -399,15 +488,19 @@ def iter_fields(
     ------
     MissingInputError, FormatError
     """
-    p = _require(path)
+    chunks = [_require(q) for q in path] if isinstance(path, Sequence) and not isinstance(path, str) else None
+    p = chunks[0] if chunks else _require(path)  # type: ignore[arg-type]
     check_option("field_order", field_order, ("auto", "tff", "bff"))
     check_option("backend", backend, ("auto", "pyav", "opencv"))
-    info = probe_video(p)
+    info = probe_chunks(chunks) if chunks else probe_video(p)
     x0, y0, w, h = _check_roi(roi, info.width, info.height)
     dmg = damage if damage is not None else DamageCounter(str(p))
     use_av = backend == "pyav" or (backend == "auto" and info.backend == "pyav")
-    frames = _decode_av(p, threads) if use_av else _decode_cv2(p)
     nominal = 1.0 / info.frame_rate
+    if chunks and len(chunks) > 1:
+        frames = _decode_chunks(chunks, nominal, use_av, threads)
+    else:
+        frames = _decode_av(p, threads) if use_av else _decode_cv2(p)
     half = 0.5 * nominal
     total = info.n_frames or 0
     label = f"decode {p.name}"

@@ -1,0 +1,81 @@
+"""A camcorder recording split into MPEG-TS chunks (00000.MTS, 00001.MTS, ...) reads as the one recording.
+
+The chunks are made as a camcorder makes them: one H.264 stream in MPEG-TS
+cut at keyframes with its timestamps kept (ffmpeg's segment muxer); the same
+stream unsplit is the reference.
+"""
+
+from __future__ import annotations
+
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from trialproc.errors import FormatError
+from trialproc.io.video import PTS_WRAP_S, ffmpeg_exe, iter_fields, probe_chunks, write_video_h264
+from trialproc.types import DamageCounter
+
+pytestmark = pytest.mark.video
+
+N_FRAMES = 150
+
+
+def _encode(tmp: Path, name: str, *, segments: bool, ts_offset_s: float = 0.0) -> list[Path]:
+    """150 frames of 96x64 noise at 25 frames/s, one keyframe a second, as one .MTS file or chunks."""
+    exe = ffmpeg_exe()
+    assert exe is not None, "imageio-ffmpeg ships the ffmpeg binary these tests use"
+    src = tmp / "src.mkv"
+    if not src.exists():
+        r = np.random.default_rng(0)
+        write_video_h264(src, [np.clip(r.normal(128, 30, (64, 96)), 0, 255).astype(np.uint8)
+                               for _ in range(N_FRAMES)], fps=25.0)
+    cmd = [exe, "-y", "-loglevel", "error", "-i", str(src), "-c:v", "libx264", "-g", "25", "-crf", "14",
+           "-pix_fmt", "yuv420p", "-output_ts_offset", str(ts_offset_s)]
+    if not segments:
+        subprocess.run([*cmd, "-f", "mpegts", str(tmp / f"{name}.MTS")], check=True)
+        return [tmp / f"{name}.MTS"]
+    subprocess.run([*cmd, "-f", "segment", "-segment_format", "mpegts", "-segment_time", "2",
+                    "-reset_timestamps", "0", str(tmp / f"{name}%05d.MTS")], check=True)
+    return sorted(tmp.glob(f"{name}0*.MTS"))
+
+
+def _fields(path: Path | list[Path], damage: DamageCounter | None = None) -> tuple[np.ndarray, list[np.ndarray]]:
+    fields = list(iter_fields(path, damage=damage))
+    return np.array([f.t for f in fields]), [f.data.copy() for f in fields]
+
+
+def test_three_chunks_give_the_fields_of_the_unsplit_recording(tmp_path: Path) -> None:
+    chunks = _encode(tmp_path, "", segments=True)
+    assert len(chunks) == 3
+    one = _encode(tmp_path, "whole", segments=False)[0]
+    dmg = DamageCounter("chunks")
+    t, data = _fields(chunks, dmg)
+    t_ref, data_ref = _fields(one)
+    assert len(t) == 2 * N_FRAMES and dmg.freeze().count("dropped_frame") == 0
+    np.testing.assert_allclose(t, t_ref, atol=1e-9)
+    assert all(np.array_equal(a, b) for a, b in zip(data, data_ref, strict=True))
+    info = probe_chunks(chunks)
+    assert info.width == 96 and info.duration_s == pytest.approx(N_FRAMES / 25.0, abs=0.05)
+
+
+def test_a_timestamp_wrap_between_chunks_is_unwrapped(tmp_path: Path) -> None:
+    # FFmpeg reads a file starting within the last minute before the 33-bit wrap as starting below 0 s:
+    # the first chunk starts 62.4 s before it, the second 59.5 s before it
+    chunks = _encode(tmp_path, "", segments=True, ts_offset_s=PTS_WRAP_S - 63.8)
+    starts = [next(iter(iter_fields(c))).t for c in chunks]
+    assert starts[0] > PTS_WRAP_S - 63 and -60 < starts[1] < 0
+    t, _ = _fields(chunks)
+    assert len(t) == 2 * N_FRAMES and t[0] == pytest.approx(starts[0])
+    np.testing.assert_allclose(np.diff(t[::2]), 0.04, atol=1e-6)
+
+
+def test_chunks_out_of_order_or_apart_are_refused(tmp_path: Path) -> None:
+    chunks = _encode(tmp_path, "", segments=True)
+    with pytest.raises(FormatError, match=r"00000\.MTS.*the chunk starts at 1\.480 s, not after the end of "
+                                          r"00001\.MTS"):
+        _fields([chunks[1], chunks[0]])
+    with pytest.raises(FormatError, match=r"the chunk starts 1\.960 s after the end of 00000\.MTS: not the next "
+                                          r"part of one recording"):
+        _fields([chunks[0], chunks[2]])
