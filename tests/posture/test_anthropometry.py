@@ -61,7 +61,8 @@ def test_non_physical_parameters_are_refused(kwargs, match):
 def test_com_above_the_ankle_is_the_pendulum_length():
     b = anthropometry(77.3, 1.754, com_above_ankle_m=0.912)
     assert b.h == pytest.approx(0.912) and b.com_height == pytest.approx(0.912 + 0.04 * 1.754)
-    assert b.J_A == pytest.approx(b.J_COM + 77.3 * 0.912**2)
+    parallel_axis = b.J_COM + 77.3 * 0.912**2
+    assert abs(b.J_A - parallel_axis) < 1e-9
     with pytest.raises(ParameterError, match="com_above_ankle_m: give the CoM height above the sole or above the "
                                              "ankle, not both"):
         anthropometry(77.3, 1.754, com_above_ankle_m=0.9, com_height_m=1.0)
