@@ -254,7 +254,7 @@ def identify_posture(
     inputs: Stream,
     body: BodyParams,
     *,
-    free: Sequence[str] = ("wn", "zeta", "ff_kp_frac", "ff_kd_frac"),
+    free: Sequence[str] = ("wn", "zeta", "ff_kp_frac", "ff_kd_frac", "delay_s"),
     initial: Mapping[str, float] | None = None,
     fixed: Mapping[str, float] | None = None,
     observer: str | None = "combined",
@@ -279,7 +279,8 @@ def identify_posture(
     body : BodyParams
     free : sequence of str
         Parameters to fit (keys of :data:`PARAMETERS`); poles and gains exclude
-        each other.
+        each other. The default frees the reaction delay too: held at 0 when
+        the subject has one, it biases zeta and wn far beyond their sigmas.
     initial : Mapping[str, float], optional
         Starting values (default: the thesis' values, :data:`PARAMETERS`).
     fixed : Mapping[str, float], optional
