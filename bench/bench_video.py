@@ -14,7 +14,9 @@ each the three cameras one after another and the three at once. Process start
 is inside both (a command against a command); wall time runs from the first
 start to the last end, CPU is the processes' user + system time, and the peak
 RSS is the largest camera process' own (``wait4``): it must not grow with the
-video's length. ``--decode-only`` adds the same process iterating the fields
+video's length. The three camera processes started and ended after their
+imports, one after another, are timed too (the start cost inside every
+trialproc run); ``--decode-only`` adds the same process iterating the fields
 only (the decoding floor of trialproc's reader). After the timing, the tracks
 of the last run are synced (``sync_cameras``) and the offsets compared with the
 truth, and deinterlacing quality and speed are measured against ffmpeg's yadif
@@ -120,14 +122,18 @@ def bench_led(rep: h.Report, duration: float, paths: dict[str, str], a: Any) -> 
             cases.append(h.commands(f"trialproc decode only, {layout}",
                                     [led_cmd(c, p, out, "--decode-only") for c, p in paths.items()],
                                     concurrent=concurrent))
+    cases.append(h.commands("trialproc process start and imports, one after another",
+                            [led_cmd(c, p, out_dir(duration, "start"), "--start-only") for c, p in paths.items()]))
     group = f"3 x {duration:g} s 1080i H.264"
     rep.add_runs(h.alternate(cases, rounds=a.rounds, warmup=a.warmup), group=group)
+    start = rep.stats(f"{group}: trialproc process start and imports, one after another")
     for layout in ("one after another", "three at once"):
         ours, ff = f"{group}: trialproc LED stage, {layout}", f"{group}: ffmpeg -threads 1 -f null, {layout}"
         st, sf = rep.stats(ours), rep.stats(ff)
         rss = rep.stats(ours, "peak_rss_mb")
         rep.row(f"LED stage, 3 cameras 1080i H.264 {duration:g} s, {layout}",
-                f"{h.fmt_s(st)}; peak RSS {rss.max:.0f} MB per camera process",
+                f"{h.fmt_s(st)}; peak RSS {rss.max:.0f} MB per camera process; the three process starts and "
+                f"imports alone {start.median:.1f} s one after another",
                 f"ffmpeg `-threads 1 -f null` {h.fmt_s(sf)} (process start on both sides)",
                 h.fmt_ratios(rep, ours, ff), "python3 dev.py bench bench_video")
 

@@ -50,8 +50,9 @@ def table(docs: list[dict[str, Any]]) -> str:
     lines.append("")
     if docs:
         lines.append(f"Measured on {', '.join(sorted(machines))}, {min(dates)} to {max(dates)}; every case "
-                     "alternated with its peer in one session, warm-up first; load averages and the min / median "
-                     "/ max of every run are in `bench/results/`.")
+                     "alternated with its peer in one session after an untimed warm-up run (the video and "
+                     "end-to-end cases, minutes long, read their files into the page cache instead); load averages "
+                     "and the min / median / max of every run are in `bench/results/`.")
         lines.append("")
     lines.append(END)
     return "\n".join(lines)
