@@ -108,9 +108,9 @@ def test_view_measures_on_the_real_photographs(images, views) -> None:  # noqa: 
     assert comb_ratio(img, v.image_points) < 1.5
     assert abs(square_px(v.image_points) - v.square_px) < 1.0 and 27 < v.square_px < 30
     assert window_bound(21.3) == 9 and window_bound(24.5) == 11
-    view, why = inspect_image(cv2.GaussianBlur(img, (0, 0), 1.5), square_m=0.025)
+    view, why = inspect_image(cv2.GaussianBlur(img, (0, 0), 1.5), TARGET)
     assert view is not None and why.startswith("blurred (edge width 4.")
-    assert inspect_image(np.full((480, 640), 7, np.uint8)) == (None, "not found")
+    assert inspect_image(np.full((480, 640), 7, np.uint8), TARGET) == (None, "not found")
     assert tilt_spread_deg(np.array([[0.0, 0.0, 1.0]])) == 0.0
 
 

@@ -190,9 +190,7 @@ def _check(args: argparse.Namespace, library: Path, spec: Any, frames: Any) -> i
     views, n = [], 0
     for label, img in frames:
         n += 1
-        v, why = inspect_image(img, pattern=spec.pattern, rows=spec.rows, cols=spec.cols, square_m=spec.square_m,
-                               subpix_window=spec.subpix_window, label=label, max_edge_px=spec.max_edge_px,
-                               max_comb_ratio=spec.max_comb_ratio)
+        v, why = inspect_image(img, spec, label=label)
         if v is not None and not why:
             views.append(v)
     if not views:

@@ -247,41 +247,27 @@ def detect_target(
     TargetView or None
         None when the target is not found (or the view is refused).
     """
-    view, why = inspect_image(image, pattern=pattern, rows=rows, cols=cols, square_m=square_m,
-                              subpix_window=subpix_window, label=label, max_edge_px=max_edge_px,
-                              max_comb_ratio=max_comb_ratio)
+    target = CalibrationTarget(pattern, rows, cols, square_m, subpix_window, max_edge_px, max_comb_ratio)
+    view, why = inspect_image(image, target, label=label)
     return view if (not why or not refuse) else None
 
 
-def inspect_image(
-    image: NDArray[Any],
-    *,
-    pattern: str = "chessboard",
-    rows: int = 6,
-    cols: int = 9,
-    square_m: float = 0.025,
-    subpix_window: int | None = None,
-    label: str = "",
-    max_edge_px: float = MAX_EDGE_PX,
-    max_comb_ratio: float = MAX_COMB_RATIO,
-) -> tuple[TargetView | None, str]:
+def inspect_image(image: NDArray[Any], target: CalibrationTarget, *,
+                  label: str = "") -> tuple[TargetView | None, str]:
     """:func:`detect_target` with the verdict: ``(view, "")``, ``(view, reason refused)`` or ``(None, "not found")``."""
     import cv2
 
-    check_option("pattern", pattern, PATTERNS)
-    check_positive("square_m", square_m)
-    if int(rows) < 2 or int(cols) < 2:
-        raise ParameterError("rows/cols", f"need at least 2 each, got {rows}x{cols}")
+    t = target
     img = np.asarray(image)
     if img.ndim != 2:
         raise ParameterError("image", f"must be a grey image (height, width), got shape {img.shape}")
     img = img.astype(np.uint8, copy=False)
     size = (int(img.shape[1]), int(img.shape[0]))
-    found = find_board(img, pattern, int(rows), int(cols), square_m, subpix_window)
+    found = find_board(img, t.pattern, int(t.rows), int(t.cols), t.square_m, t.subpix_window)
     if found is None:
         return None, "not found"
     pts = found.image_points
-    why, width, comb = refusal(img, pts, max_edge_px=max_edge_px, max_comb_ratio=max_comb_ratio)
+    why, width, comb = refusal(img, pts, max_edge_px=t.max_edge_px, max_comb_ratio=t.max_comb_ratio)
     x0, y0 = np.floor(pts.min(axis=0)).astype(int)
     x1, y1 = np.ceil(pts.max(axis=0)).astype(int)
     roi = img[max(y0, 0) : y1 + 1, max(x0, 0) : x1 + 1]
@@ -679,9 +665,7 @@ def calibrate_from_frames(
     n, views, refused = 0, [], {}
     for label, img in frames:
         n += 1
-        v, why = inspect_image(img, pattern=target.pattern, rows=target.rows, cols=target.cols,
-                               square_m=target.square_m, subpix_window=target.subpix_window, label=label,
-                               max_edge_px=target.max_edge_px, max_comb_ratio=target.max_comb_ratio)
+        v, why = inspect_image(img, target, label=label)
         if v is not None and not why:
             views.append(v)
         elif v is not None:
