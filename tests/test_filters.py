@@ -349,3 +349,19 @@ def test_bad_max_gap_samples_is_named():
     for bad in (-1, 2.5, True):
         with pytest.raises(ParameterError, match="max_gap_samples"):
             bandpass(s, low_hz=1.0, high_hz=5.0, max_gap_samples=bad)  # type: ignore[arg-type]
+
+
+def test_unsound_share_counts_bridged_nan_and_missing_samples():
+    from trialproc.filters import unsound_share
+
+    t = np.arange(0.0, 10.0, 0.01)  # 1000 samples
+    x = np.sin(t)
+    x[[10, 11]] = np.nan  # 2 NaN rows
+    s = _stream(t, a=x)
+    assert unsound_share(s) == pytest.approx(2 / 1000)
+    s = s.replace(meta={"bridged_samples": [100, 101, 102]})
+    assert unsound_share(s) == pytest.approx(5 / 1000)
+    keep = (t < 5.0) | (t >= 6.0)  # 100 rows lost: a jump in time the stream does not show as NaN
+    gap = _stream(t[keep], a=np.sin(t[keep]))
+    assert unsound_share(gap) == pytest.approx(100 / 1000)
+    assert unsound_share(gap.replace(data=gap.data.iloc[:0])) == 0.0

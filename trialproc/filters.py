@@ -290,10 +290,12 @@ def bridged_mask(stream: Stream) -> NDArray[np.bool_]:
 def unsound_share(stream: Stream, columns: list[str] | None = None) -> float:
     """Share of the samples of a stream that rest on bridged or missing input (0 for an empty stream).
 
-    A sample counts when :func:`bridged_mask` flags it, when it is listed in
+    On the uniform grid the stream spans (its median step): a sample counts
+    when :func:`bridged_mask` flags it, when it is listed in
     ``meta["bridged_samples"]`` (the deck-motion streams,
-    :func:`trialproc.imu.deck.deck_motion`), or when one of ``columns``
-    (default all) is NaN there.
+    :func:`trialproc.imu.deck.deck_motion`), when one of ``columns`` (default
+    all) is NaN there, or when it is missing altogether (a jump in time of
+    more than 1.5 steps: what a consumer interpolating onto the grid invents).
     """
     n = len(stream)
     if n == 0:
@@ -304,7 +306,13 @@ def unsound_share(stream: Stream, columns: list[str] | None = None) -> float:
         mask[np.asarray(idx, dtype=np.intp)] = True
     cols = list(stream.data.columns) if columns is None else columns
     mask |= ~np.isfinite(stream.data[cols].to_numpy(dtype=np.float64)).all(axis=1)
-    return float(mask.mean())
+    lost = 0
+    if n > 2:
+        d = np.diff(stream.t)
+        step = float(np.median(d))
+        big = d > 1.5 * step
+        lost = int(np.sum(np.rint(d[big] / step) - 1)) if step > 0 else 0
+    return float((mask.sum() + lost) / (n + lost))
 
 
 def ideal_filter(

@@ -54,5 +54,9 @@ def test_the_mii_stage_restores_the_heel_and_both_stages_state_the_bridged_share
     assert abs(heel) > 0.1
     assert any(f"steady heel {heel:.2f} deg" in n for n in summary["mii"]["notes"])
     share = unsound_share(deck)
-    assert 0 < share < 0.01 and share == summary["deck_motion"]["bridged_share"]
+    # 4 lost samples in 3 gaps: deck_motion flags the 2 neighbours of each gap; the model and the counts also
+    # rest on the 4 samples the grid misses (interpolated onto it)
+    n = len(deck)
+    assert summary["deck_motion"]["bridged_share"] == pytest.approx(6 / n)
+    assert share == pytest.approx((6 + 4) / (n + 4))
     assert summary["mii"]["bridged_share"] == share and summary["posture"]["bridged_share"] == share
