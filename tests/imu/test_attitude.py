@@ -86,7 +86,7 @@ def test_without_a_magnetometer_the_tilt_is_kept_and_heading_starts_at_zero(rng:
 
 
 def test_the_gyro_bias_is_learnt(rng: np.random.Generator) -> None:
-    t, R, acc, gyr, mag = _deck(rng, bias=0.01)  # 0.6 deg/s: 72 deg over the record if integrated
+    t, R, acc, gyr, mag = _deck(rng, seconds=60.0, bias=0.01)  # 0.6 deg/s: 36 deg over the record if integrated
     with_bias = quat_to_matrix(estimate_orientation(t, acc, gyr, mag))
     no_bias = quat_to_matrix(estimate_orientation(t, acc, gyr, mag, options=AttitudeOptions(bias_tau_s=0)))
     assert np.sqrt(np.mean(_tilt_deg(with_bias, R) ** 2)) < 0.3

@@ -46,9 +46,15 @@ def _fields(path: Path | list[Path], damage: DamageCounter | None = None) -> tup
     return np.array([f.t for f in fields]), [f.data.copy() for f in fields]
 
 
-def test_three_chunks_give_the_fields_of_the_unsplit_recording(tmp_path: Path) -> None:
-    chunks = _encode(tmp_path, "", segments=True)
-    assert len(chunks) == 3
+@pytest.fixture(scope="module")
+def chunks(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
+    made = _encode(tmp_path_factory.mktemp("chunks"), "", segments=True)
+    assert len(made) == 3
+    return made
+
+
+def test_three_chunks_give_the_fields_of_the_unsplit_recording(chunks: list[Path]) -> None:
+    tmp_path = chunks[0].parent
     one = _encode(tmp_path, "whole", segments=False)[0]
     dmg = DamageCounter("chunks")
     t, data = _fields(chunks, dmg)
@@ -71,8 +77,7 @@ def test_a_timestamp_wrap_between_chunks_is_unwrapped(tmp_path: Path) -> None:
     np.testing.assert_allclose(np.diff(t[::2]), 0.04, atol=1e-6)
 
 
-def test_chunks_out_of_order_or_apart_are_refused(tmp_path: Path) -> None:
-    chunks = _encode(tmp_path, "", segments=True)
+def test_chunks_out_of_order_or_apart_are_refused(chunks: list[Path]) -> None:
     with pytest.raises(FormatError, match=r"00000\.MTS.*the chunk starts at 1\.480 s, not after the end of "
                                           r"00001\.MTS"):
         _fields([chunks[1], chunks[0]])

@@ -42,9 +42,9 @@ def _recording(seconds: float, trial_start: float, seed: int) -> Stream:
 def test_each_recording_of_a_restarted_person_log_is_placed_or_reported(tmp_path: Path) -> None:
     root = tmp_path / "restarted"
     (root / "imu").mkdir(parents=True)
-    (root / "imu" / "ship.mtb").write_bytes(encode_xsens_mtb({"00500A1B": _recording(200.0, 0.0, 1)}))
-    # recorded from trial 15 s for 80 s, again from 120 s for 70 s, and once more at 400 s (ship log ended at 200 s)
-    parts = [(80.0, 15.0), (70.0, 120.0), (50.0, 400.0)]
+    (root / "imu" / "ship.mtb").write_bytes(encode_xsens_mtb({"00500A1B": _recording(130.0, 0.0, 1)}))
+    # recorded from trial 15 s for 50 s, again from 75 s for 45 s, and once more at 300 s (ship log ended at 130 s)
+    parts = [(50.0, 15.0), (45.0, 75.0), (30.0, 300.0)]
     (root / "imu" / "person.mtb").write_bytes(b"".join(
         encode_xsens_mtb({DEV: _recording(s, t0, 2 + k)}) for k, (s, t0) in enumerate(parts)))
     (root / "trial.toml").write_text(
@@ -58,10 +58,10 @@ def test_each_recording_of_a_restarted_person_log_is_placed_or_reported(tmp_path
     segs = sync["segments"]["person"]
     assert [s["status"] for s in segs] == ["tied", "tied", "outside the trial"]
     device = read_stream(root / "out" / "streams" / "imu_person.parquet")
-    assert len(device) == 20000  # every sample of the three recordings kept on the device clock
+    assert len(device) == 12500  # every sample of the three recordings kept on the device clock
     on_trial = read_stream(root / "out" / "streams" / "imu_person_trial.parquet")
-    assert len(on_trial) == 15000
+    assert len(on_trial) == 9500
     # each recording where it was made: its first sample at its trial start, to a few milliseconds
     starts = np.flatnonzero(np.diff(on_trial.column("t_device")) > 0.5) + 1
-    np.testing.assert_allclose(on_trial.t[[0, *starts]], [15.0, 120.0], atol=5e-3)
+    np.testing.assert_allclose(on_trial.t[[0, *starts]], [15.0, 75.0], atol=5e-3)
     assert sync["methods"][0]["search"] == "per recording"

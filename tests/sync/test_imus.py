@@ -55,8 +55,8 @@ def sea(rng: np.random.Generator) -> Sea:
 def test_a_log_started_minutes_apart_is_found_by_the_coarse_search(sea: Sea, rng: np.random.Generator) -> None:
     ship = _log(sea, rng, _grid(0.0, 200.0), 0.0, source="ship")
     person = _log(sea, rng, _grid(0.0, 150.0), 137.4 - 150.0 + 100.0, source="person")  # trial = device + 87.4
-    off, r, at_edge = coarse_offset(ship, person)
-    assert abs(off - 87.4) < 0.1 and r > 0.9 and not at_edge
+    c = coarse_offset(ship, person)
+    assert abs(c.offset_s - 87.4) < 0.1 and c.correlation > 0.9 and c.distinct and not c.at_edge
     ties = tie_imus(ship, {"person": person})
     # two windows fit a rate too: the map is checked mid-record, where it is tied
     assert abs(float(ties.clocks["person"].to_trial(75.0)) - (75.0 + 87.4)) < 2e-3
@@ -143,7 +143,7 @@ def test_a_recording_outside_the_trial_is_reported_and_kept(sea: Sea, rng: np.ra
     ties = tie_imus(ship, {"person": person}).segments["person"]
     assert ties[0].clock is not None and abs(ties[0].clock.offset_s - 20.0) < 2e-3
     out = ties[1].to_dict()
-    assert out["status"] == "outside the trial" and "correlates with the reference's by" in out["why"]
+    assert out["status"] == "outside the trial" and "no lag stands out" in out["why"]
     on_trial = segments_to_trial_clock(person, ties)
     assert len(on_trial) == int(100.0 * RATE_HZ)
     assert [s["segment"] for s in on_trial.meta["segments_outside"]] == [1]
@@ -159,3 +159,13 @@ def test_a_log_no_recording_of_which_overlaps_is_refused(sea: Sea, rng: np.rando
 def test_the_identity_of_the_reference_is_kept(sea: Sea, rng: np.random.Generator) -> None:
     ship = _log(sea, rng, _grid(0.0, 50.0), 0.0, source="ship")
     assert tie_imus(ship, {"ship": ship}).clocks == {"ship": ClockMap(0.0, 1.0)}
+
+
+def test_a_log_of_another_sea_is_refused_rather_than_tied(sea: Sea, rng: np.random.Generator) -> None:
+    ship = _log(sea, rng, _grid(0.0, 120.0), 0.0, source="ship")
+    other = _log(Sea(np.random.default_rng(99)), rng, _grid(0.0, 100.0), 0.0, source="person")
+    c = coarse_offset(ship, other)
+    assert not c.distinct and c.correlation < 0.6
+    with pytest.raises(SyncError, match=r"coarse clock search: no lag of 'person' stands out \(best correlation "
+                                        r"0\.\d\d at [+-]\d+\.\d s, 0\.\d\d elsewhere\); set \[\[imu\]\]\.approx_offset_s"):
+        tie_imus(ship, {"person": other})

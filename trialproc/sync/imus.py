@@ -17,8 +17,8 @@ behind the other is found in two steps:
 
 A binary log whose device clock restarts holds several recordings
 (``meta["segments"]``, :mod:`trialproc.io.xsens_mtb`); each is tied on its
-own. A segment the reference never saw (no lag correlates by
-``min_correlation``) is reported as outside the trial, with its span, and
+own. A segment the reference never saw (no lag whose correlation stands out,
+:attr:`CoarseLag.distinct`) is reported as outside the trial, with its span, and
 kept in the device-clock stream; the trial-clock stream holds the segments
 that were placed (:func:`segments_to_trial_clock`).
 """
@@ -41,6 +41,7 @@ __all__ = [
     "COARSE_STEP_S",
     "SegmentTie",
     "ImuTies",
+    "CoarseLag",
     "coarse_offset",
     "start_time_offset",
     "tie_imus",
@@ -55,6 +56,13 @@ MIN_OVERLAP_FRAC = 0.5
 COARSE_STEP_S = 0.1
 #: a segment whose best correlation is below this is outside the trial
 MIN_CORRELATION = 0.5
+#: a coarse peak must beat the best correlation elsewhere (beyond PEAK_SEPARATION_S) by this much to count
+MIN_PROMINENCE = 0.15
+#: lags this close to the peak belong to it (ship motion stays correlated over a few seconds), s
+PEAK_SEPARATION_S = 5.0
+#: the rate magnitudes of ship motion decorrelate in about this long: the overlap holds overlap / this
+#: independent samples, whose chance correlation has a standard deviation of 1 / sqrt(that), s
+DECORRELATION_S = 2.0
 
 _GYR = ("gyr_x", "gyr_y", "gyr_z")
 
@@ -99,6 +107,39 @@ class ImuTies:
     segments: Mapping[str, tuple[SegmentTie, ...]]
 
 
+@dataclass(frozen=True)
+class CoarseLag:
+    """The best lag of a coarse search.
+
+    Attributes
+    ----------
+    offset_s : float
+        Device time + offset = reference time, s.
+    correlation : float
+        Normalised correlation of the rate magnitudes there.
+    runner_up : float
+        The best correlation more than :data:`PEAK_SEPARATION_S` from it (-1 when no lag is).
+    at_edge : bool
+        The best lag is the first or last one tried.
+    overlap_s : float
+        How long the two records overlap at that lag, s.
+    """
+
+    offset_s: float
+    correlation: float
+    runner_up: float
+    at_edge: bool
+    overlap_s: float
+
+    @property
+    def distinct(self) -> bool:
+        """The peak stands out: :data:`MIN_PROMINENCE` above the runner-up, and above both
+        :data:`MIN_CORRELATION` and three times the chance correlation of the overlap (:data:`DECORRELATION_S`)."""
+        chance = 3.0 / np.sqrt(max(self.overlap_s / DECORRELATION_S, 1.0))
+        return bool(self.correlation >= max(MIN_CORRELATION, chance)
+                    and self.correlation - self.runner_up >= MIN_PROMINENCE)
+
+
 def _magnitude(s: Stream) -> tuple[Array, Array]:
     v = np.stack([s.column(c) for c in _GYR], axis=1)
     y = np.linalg.norm(v, axis=1)
@@ -115,7 +156,7 @@ def _windowed_sums(x: Array, n_other: int) -> tuple[Array, Array]:
 
 
 def coarse_offset(reference: Stream, device: Stream, *, step_s: float = COARSE_STEP_S,
-                  min_overlap_frac: float = MIN_OVERLAP_FRAC) -> tuple[float, float, bool]:
+                  min_overlap_frac: float = MIN_OVERLAP_FRAC) -> CoarseLag:
     """The offset (device time + offset = reference time) whose rate magnitudes correlate best, over every lag.
 
     Parameters
@@ -129,8 +170,7 @@ def coarse_offset(reference: Stream, device: Stream, *, step_s: float = COARSE_S
 
     Returns
     -------
-    (offset_s, correlation, at_edge)
-        ``at_edge``: the best lag is the first or last one tried.
+    CoarseLag
 
     Raises
     ------
@@ -166,8 +206,11 @@ def coarse_offset(reference: Stream, device: Stream, *, step_s: float = COARSE_S
         raise SyncError("coarse clock search: no lag with enough overlap (or a constant rate)")
     k = int(np.nanargmax(r))
     valid = np.flatnonzero(np.isfinite(r))
+    far = valid[np.abs(valid - k) * step_s > PEAK_SEPARATION_S]
+    runner_up = float(np.max(r[far])) if far.size else -1.0
     s = k - (n_b - 1)
-    return float(ga[0] - gb[0] + s * step_s), float(r[k]), k in (valid[0], valid[-1])
+    return CoarseLag(float(ga[0] - gb[0] + s * step_s), float(r[k]), runner_up, bool(k in (valid[0], valid[-1])),
+                     float(n[k] * step_s))
 
 
 def start_time_offset(reference: Stream, device: Stream) -> float | None:
@@ -197,11 +240,16 @@ def _where_to_look(reference: Stream, device: Stream, approx: float | None, max_
     utc = start_time_offset(reference, device)
     if utc is not None:
         return utc, "UTC start times"
-    off, _, at_edge = coarse_offset(reference, device)
-    if at_edge:
-        raise SyncError(f"coarse clock search: the best lag of {device.source!r} ({off:+.1f} s) is at the edge of "
-                        f"the overlap searched; set {key}")
-    return (0.0, "search around 0") if abs(off) < max_lag else (off, "coarse search over the overlap")
+    c = coarse_offset(reference, device)
+    if c.at_edge:
+        raise SyncError(f"coarse clock search: the best lag of {device.source!r} ({c.offset_s:+.1f} s) is at the "
+                        f"edge of the overlap searched; set {key}")
+    if abs(c.offset_s) < max_lag:
+        return 0.0, "search around 0"
+    if not c.distinct:
+        raise SyncError(f"coarse clock search: no lag of {device.source!r} stands out (best correlation "
+                        f"{c.correlation:.2f} at {c.offset_s:+.1f} s, {c.runner_up:.2f} elsewhere); set {key}")
+    return c.offset_s, "coarse search over the overlap"
 
 
 def _tie(reference: Stream, device: Stream, *, approx: float | None, max_lag_s: float | None,
@@ -229,10 +277,10 @@ def _tie_segments(reference: Stream, dev: str, s: Stream, *, approx: float | Non
     ties = []
     for k, t0, t1, part in _segment_streams(s):
         try:
-            _, r, _ = coarse_offset(reference, part, min_overlap_frac=0.9)
-            if r < MIN_CORRELATION:
-                raise SyncError(f"its angular rate correlates with the reference's by {r:.2f} at best "
-                                f"(< {MIN_CORRELATION})")
+            c = coarse_offset(reference, part, min_overlap_frac=0.9)
+            if not c.distinct:
+                raise SyncError(f"its angular rate correlates with the reference's by {c.correlation:.2f} at best, "
+                                f"{c.runner_up:.2f} elsewhere: no lag stands out")
             clock, _ = _tie(reference, part, approx=approx if k == 0 else None, max_lag_s=max_lag_s,
                             windows=windows, rate_span_s=rate_span_s, key=key)
             ties.append(SegmentTie(k, t0, t1, clock))
