@@ -153,6 +153,7 @@ def test_every_synth_option_has_help_and_its_default() -> None:
 def test_progress_bar_units_and_no_absurd_first_rate() -> None:
     assert unit_of("led cam1") == "fields" and unit_of("render cam2") == "fields"
     assert unit_of("cameras") == "cameras" and unit_of("imu logs") == "logs" and unit_of("trials") == "trials"
+    pytest.importorskip("tqdm")
     buf = io.StringIO()
     bar = ProgressBar(buf)
     bar(1, 100, "led cam1")

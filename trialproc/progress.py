@@ -59,8 +59,11 @@ class ProgressBar:
             return
         bar = self._bars.get(label)
         if bar is None:
-            from tqdm import tqdm
-
+            try:
+                from tqdm import tqdm
+            except ImportError:  # an install without the dependency: no bars rather than a failed run
+                self.enabled = False
+                return
             bar = tqdm(total=total if total > 0 else None, desc=label, unit=unit_of(label), file=self.stream,
                        leave=True, dynamic_ncols=True, mininterval=0.2)
             self._bars[label] = bar
