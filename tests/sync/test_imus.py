@@ -167,5 +167,6 @@ def test_a_log_of_another_sea_is_refused_rather_than_tied(sea: Sea, rng: np.rand
     c = coarse_offset(ship, other)
     assert not c.distinct and c.correlation < 0.6
     with pytest.raises(SyncError, match=r"coarse clock search: no lag of 'person' stands out \(best correlation "
-                                        r"0\.\d\d at [+-]\d+\.\d s, 0\.\d\d elsewhere\); set \[\[imu\]\]\.approx_offset_s"):
+                                        r"0\.\d\d at [+-]\d+\.\d s, 0\.\d\d elsewhere\); "
+                                        r"set \[\[imu\]\]\.approx_offset_s"):
         tie_imus(ship, {"person": other})
