@@ -25,6 +25,7 @@ __all__ = ["main", "build_parser", "COMMANDS"]
 COMMANDS = (
     "process",
     "inspect",
+    "init",
     "calibrate",
     "report",
     "model",
