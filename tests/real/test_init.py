@@ -14,7 +14,7 @@ from typing import Any
 import pytest
 
 from trialproc.cli import init, main
-from trialproc.errors import InputError, ManifestError
+from trialproc.errors import ManifestError
 from trialproc.manifest import Manifest, parse_manifest
 
 SAMPLE = Path(__file__).resolve().parents[2] / "sample_data" / "tiny-trial"
@@ -103,8 +103,11 @@ def test_utc_columns_give_the_date_and_an_approximate_offset(shared_data: Path, 
     assert doc["imu"][1]["approx_offset_s"] == pytest.approx(person - ship, abs=1e-3)
 
 
-def test_init_refuses_to_overwrite_and_a_missing_folder(drafted: Path, tmp_path: Path) -> None:
-    with pytest.raises(InputError, match="trial.toml exists; pass --force to overwrite it"):
-        init.run(argparse.Namespace(folder=str(drafted), force=False, stdout=False))
-    with pytest.raises(InputError, match="nowhere: not a folder"):
-        init.run(argparse.Namespace(folder=str(tmp_path / "nowhere"), force=False, stdout=False))
+def test_init_refuses_to_overwrite_and_a_missing_folder(drafted: Path, tmp_path: Path,
+                                                        capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["init", str(drafted)]) == 2
+    assert "trial.toml exists; pass --force to overwrite it, or --stdout to print the draft" in capsys.readouterr().err
+    assert main(["init", str(tmp_path / "nowhere")]) == 2
+    assert "nowhere: not a folder" in capsys.readouterr().err
+    assert main(["init", str(drafted), "--stdout"]) == 0
+    assert capsys.readouterr().out == (drafted / "trial.toml").read_text()
