@@ -64,7 +64,7 @@ def _noisy(ctx: StageContext) -> StageOutput:
     return StageOutput({}, {"mean": mean, "ratio": ratio, "halves": halves})
 
 
-def _half_of_nan(x: float) -> float:
+def _half_of_nan(x: float) -> float:  # a task of ctx.map
     return float(np.nanmedian(np.array([np.nan, np.nan]))) * x  # "All-NaN slice encountered"
 
 
@@ -80,7 +80,7 @@ def test_numerical_warnings_of_a_stage_go_to_the_log_not_stderr(tmp_path: Path, 
     out, err = capfd.readouterr()
     assert "Warning" not in err and "Warning" not in out
     assert "noisy: Mean of empty slice" in caplog.text
-    assert caplog.text.count("noisy: All-NaN slice encountered") == 2  # once per task of ctx.map
+    assert "noisy: All-NaN slice encountered (test_messages.py" in caplog.text and "x2)" in caplog.text  # 2 tasks
 
 
 def test_other_warnings_pass_on() -> None:
