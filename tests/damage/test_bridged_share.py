@@ -47,7 +47,8 @@ def test_input_share_reads_what_a_filter_bridged() -> None:
 def test_body_angles_state_the_share_of_phi_resting_on_missing_deck_samples() -> None:
     t = np.arange(2000) / 100.0
     res = measure_body_angles(_deck(t, nan=slice(100, 140)), facing="port")
-    assert res.summary()["bridged_share"] == {"phi": pytest.approx(40 / 2000)}
+    assert res.summary()["bridged_share"] == pytest.approx(40 / 2000)
+    assert res.summary()["bridged_share_by_angle"] == {"phi": pytest.approx(40 / 2000)}
     assert "bridged_share" not in measure_body_angles(_deck(t), facing="port").summary()  # nothing to state
 
 

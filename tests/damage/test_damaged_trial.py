@@ -88,4 +88,5 @@ def test_a_trial_with_lost_samples_in_both_logs_keeps_its_accuracy(synthetic_tri
         assert v <= FACTOR * e_good[k] + floors.get(k, CLOCK_FLOOR_S), (k, v, e_good[k])
     summary = json.loads((bad / "out" / "summary.json").read_text())
     assert summary["deck_motion"]["bridged_share"] > 0  # what rests on bridged input is stated
-    assert summary["angles"]["bridged_share"]["phi"] > 0.01
+    assert summary["angles"]["bridged_share_by_angle"]["phi"] > 0.01
+    assert summary["video_leds"]["bridged_share"] < 0.05  # the videos are sound

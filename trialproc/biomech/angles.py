@@ -500,7 +500,8 @@ class BodyAngles:
         """Key figures for ``summary.json`` (rad, m, s)."""
         out: dict[str, Any] = {"facing": self.facing}
         if any(v > 0 for v in self.bridged_share.values()):  # absent: no angle rests on bridged or missing input
-            out["bridged_share"] = dict(self.bridged_share)
+            out["bridged_share"] = max(self.bridged_share.values())  # the stage's figure: its worst angle's
+            out["bridged_share_by_angle"] = dict(self.bridged_share)
         if self.subject_led is not None and self.n_led_points:
             led = self.subject_led
             out["subject_led"] = {"n": self.n_led_points, "t_first_s": float(led.t[0]), "t_last_s": float(led.t[-1])}

@@ -116,7 +116,8 @@ def video_leds_stage(ctx: StageContext) -> StageOutput:
             write_stream(repair.tracks[r.camera].to_stream(camera_id=r.camera), r.path)
     cams = {r.camera: camera_summary(r.summary, repair, r.camera) for r in results}
     return StageOutput(files={f"led_{r.camera}_device": r.path for r in results},
-                       summary={"cameras": cams, "led_fields_total": sum(c["led_fields"] for c in cams.values())})
+                       summary={"cameras": cams, "led_fields_total": sum(c["led_fields"] for c in cams.values()),
+                                "bridged_share": max((c["bridged_share"] for c in cams.values()), default=0.0)})
 
 
 def camera_summary(summary: dict[str, Any], repair: DropRepair, camera: str) -> dict[str, Any]:
