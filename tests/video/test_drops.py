@@ -149,9 +149,13 @@ def test_the_sample_trial_with_ten_frames_lost_in_a_constant_rate_avi(tmp_path: 
     assert cam2["dropped_frames"] == 10 and cam2["damage"]["video"]["kinds"]["dropped_frame"]["count"] == 10
     (drop,) = cam2["frame_drops"]
     assert drop["located_by"] == "led_motion" and drop["after_s"] == pytest.approx(11.98)  # frame 299's 2nd field
-    truth = json.loads((sample / "truth" / "clocks.json").read_text())["clocks"]["cam2"]
-    est = s["sync"]["clocks"]["cam2"]
+    truth = json.loads((sample / "truth" / "clocks.json").read_text())["clocks"]
     t = np.linspace(1.0, 22.0, 8)
-    err = est["offset_s"] + est["rate"] * (t - truth["offset_s"]) / truth["rate"] - t
-    assert np.abs(err).max() < 0.005  # on the trial clock within a quarter field, as undamaged
+
+    def error(cam: str) -> np.ndarray:
+        est = s["sync"]["clocks"][cam]
+        return est["offset_s"] + est["rate"] * (t - truth[cam]["offset_s"]) / truth[cam]["rate"] - t
+
+    # camera to camera within 2 ms, as undamaged (the lost 0.4 s would be 400 ms)
+    assert np.abs(error("cam2") - error("cam1")).max() < 0.002
     assert s["orientation"]["any_camera_moved"] is False
