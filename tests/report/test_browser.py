@@ -162,7 +162,7 @@ def test_summary_verdict_is_the_worst_sections_in_the_browser(browser, full_repo
 
 
 def test_processed_trial_verdict_in_the_browser(browser, processed_imu_trial):
-    # the sample trial's ship IMU processed by the real pipeline: its MII rate fails (Graham's severe level)
+    # the sample trial's ship IMU processed by the real pipeline: the MII section (Graham's serious level) sets it
     secs = _check_verdicts(browser, processed_imu_trial / "out" / "report.html")
     mii = next(s for s in secs if s["title"] == "Motion Induced Interruptions")
     assert secs[0]["badge"] == mii["badge"]
@@ -245,13 +245,23 @@ def test_every_figure_of_the_full_report_in_chromium(browser, full_report, tmp_p
     assert secs[0]["badge"] == "warn" and (tmp_path / "shots" / "report.png").stat().st_size > 50_000
 
 
-def test_a_processed_trial_with_a_failing_check_in_chromium(browser, processed_imu_trial, tmp_path):
-    # the sample trial's ship log processed by the real pipeline: Graham's MII rate fails (severe level)
-    secs = check_report_page(browser, processed_imu_trial / "out" / "report.html", tmp_path / "shots",
+def test_a_processed_trial_with_a_failing_check_in_chromium(browser, imu_only_trial_writer, tmp_path):
+    """The sample trial's ship log processed by the real pipeline for a subject standing with the feet close
+    together (half stance over CoM height b/h 0.1 instead of 0.25): Graham's tipping estimators then count
+    15 MII/min, the extreme level, and the MII check fails."""
+    from trialproc.cli import main
+
+    trial = tmp_path / "narrow-stance"
+    pipe = imu_only_trial_writer(trial, stages=("ingest_imu", "deck_motion", "posture", "mii", "report"),
+                                 extra="\n[mii]\nb_over_h = 0.1\nd_over_h = 0.1\n")
+    assert main(["process", str(trial), "--pipeline", str(pipe), "--quiet"]) == 0
+    secs = check_report_page(browser, trial / "out" / "report.html", tmp_path / "shots",
                              ("fig-ship-ts", "fig-ship-psd", "fig-mii"), ("quantity", "input file"))
     by_title = {s["title"]: s for s in secs}
     assert secs[0]["badge"] == "fail" == by_title["Motion Induced Interruptions"]["badge"]
     assert secs[0]["links"] == ["#motion-induced-interruptions"]
+    summary = json.loads((trial / "out" / "summary.json").read_text())
+    assert summary["mii"]["graham_risk"] == "extreme" and summary["mii"]["graham_per_minute"] >= 3.0
 
 
 @pytest.fixture(scope="session")

@@ -277,7 +277,9 @@ def test_summary_badge_is_the_worst_section_and_links_to_it(full_report):
     assert '<a href="#data-quality">Data quality</a>' in doc and 'id="data-quality"' in doc
     # each check names its section with a link to it
     checks = [t for t in summary.tables if t.columns[0] == "check"][0]
-    assert {c[3].section for c in checks.rows} <= {s.title for s in others}
+    assert {c[-1].section for c in checks.rows} <= {s.title for s in others}
+    # and states its thresholds with their source
+    assert checks.columns[3] == "threshold (source)" and all("(" in c[3] for c in checks.rows)
 
 
 def test_summary_warns_when_only_a_section_does(full_inputs):

@@ -146,7 +146,7 @@ def test_a_poor_fit_warns_the_sway_section_and_the_summary(full_inputs):
     inp = dataclasses.replace(full_inputs, summary=poor, streams={})
     assert motion.build_alpha_section(inp).status == "warn"
     row = next(c for c in assess_trial(inp) if c[0] == "simulated against measured sway")
-    assert row[2] == "warn" and "ok from 50 %" in row[1]
+    assert row[2] == "warn" and "ok from 50 %" in row[4]
     assert build_summary_section(inp).status in ("warn", "fail")
 
 

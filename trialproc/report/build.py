@@ -15,7 +15,14 @@ from typing import Any
 from ._common import DEG, ReportInputs, format_value, grade, worst_status
 from .cameras import MTX_DYNAMIC_ACCURACY_RAD, build_imu_video_section, build_orientation_section
 from .html import Cell, Link, ReportData, Section, Table, render_html
-from .motion import build_alpha_section, build_mii_section, build_ship_section, mii_verdict
+from .motion import (
+    MII_FAIL_PER_MIN,
+    MII_OK_PER_MIN,
+    build_alpha_section,
+    build_mii_section,
+    build_ship_section,
+    mii_verdict,
+)
 from .provenance import build_provenance_section
 from .quality import FIELD_S, build_quality_section, build_sync_section
 from .setup import build_setup_section
@@ -34,7 +41,8 @@ def _damage_check(r: ReportInputs) -> list[str] | None:
     share = bad / (good + bad) if good + bad else 0.0
     # any damage warns (it is recovered, but the log is not clean), more than 5 % fails (docs/report.md)
     return ["IMU data damaged", f"{bad} of {good + bad} units ({format_value(100 * share, 3)} %)", "ok" if bad == 0
-            else grade(share, 0.0, 0.05), "Data quality"]
+            else grade(share, 0.0, 0.05), "Data quality",
+            "ok if none, fail above 5 % (project: recovered, but a bad log)"]
 
 
 def _sync_check(r: ReportInputs) -> list[str] | None:
@@ -45,7 +53,8 @@ def _sync_check(r: ReportInputs) -> list[str] | None:
     if sig is None:
         return None
     return ["clock offsets known to", f"{format_value(1e3 * float(sig), 3)} ms (1 field = 20 ms)",
-            grade(sig, 0.005, FIELD_S), "Synchronisation"]
+            grade(sig, 0.005, FIELD_S), "Synchronisation",
+            "ok up to 5 ms, fail above 20 ms (project: one video field at 50 fields/s)"]
 
 
 def _calibration_check(r: ReportInputs) -> list[str] | None:
@@ -54,7 +63,8 @@ def _calibration_check(r: ReportInputs) -> list[str] | None:
     if rms is None:
         return None
     return ["reprojection RMS", f"{format_value(rms, 3)} px, sigma0 {format_value(o.get('sigma0_px'), 3)}",
-            grade(rms, 1.0, 2.0), "Camera orientation"]
+            grade(rms, 1.0, 2.0), "Camera orientation", "ok up to 1 px, fail above 2 px (project: sub-pixel LED "
+            "centroids)"]
 
 
 def _stability_check(r: ReportInputs) -> list[str] | None:
@@ -65,7 +75,8 @@ def _stability_check(r: ReportInputs) -> list[str] | None:
     moved = [k for k, v in (stab or {}).items() if v.get("moved")]
     bad = bool(moved) or bool(so.get("any_camera_moved"))
     return ["cameras stable", ("moved: " + ", ".join(moved)) if bad else f"all {len(stab or {})} stable",
-            "fail" if bad else "ok", "Camera orientation"]
+            "fail" if bad else "ok", "Camera orientation",
+            "fail if one moved (its poses after the change are not valid)"]
 
 
 def _imu_video_check(r: ReportInputs) -> list[str] | None:
@@ -73,24 +84,30 @@ def _imu_video_check(r: ReportInputs) -> list[str] | None:
     if iv.get("rms_rad") is None:
         return None
     return ["IMU against video, alpha - (gamma + phi)", f"{format_value(DEG * iv['rms_rad'], 3)} deg RMS (MTx: 2)",
-            grade(iv["rms_rad"], MTX_DYNAMIC_ACCURACY_RAD, 2 * MTX_DYNAMIC_ACCURACY_RAD), "IMU against video"]
+            grade(iv["rms_rad"], MTX_DYNAMIC_ACCURACY_RAD, 2 * MTX_DYNAMIC_ACCURACY_RAD), "IMU against video",
+            "ok up to 2 deg RMS, fail above 4 deg (MTx dynamic accuracy, thesis Table 5.4)"]
 
 
 def _model_check(r: ReportInputs) -> list[str] | None:
     a = (r.summary.get("posture") or {}).get("agreement") or {}
     if a.get("fit_percent") is None:
         return None
-    return ["simulated against measured sway", f"fit {format_value(a['fit_percent'], 3)} % (ok from "
-            f"{format_value(FIT_OK_PERCENT)} %), r {format_value(a.get('correlation'), 3)}, lag "
-            f"{format_value(a.get('lag_s'), 3)} s", fit_verdict(a)[0], "Measured against simulated sway"]
+    return ["simulated against measured sway", f"fit {format_value(a['fit_percent'], 3)} %, r "
+            f"{format_value(a.get('correlation'), 3)}, lag {format_value(a.get('lag_s'), 3)} s", fit_verdict(a)[0],
+            "Measured against simulated sway", f"ok from {format_value(FIT_OK_PERCENT)} % (project), fail below 0 % "
+            "(no better than the mean, MATLAB compare)"]
 
 
 def _mii_check(r: ReportInputs) -> list[str] | None:
     mii = r.summary.get("mii") or {}
     if not mii.get("table") or mii.get("graham_per_minute") is None:
         return None
-    status, text = mii_verdict(mii)
-    return ["MII rate (Graham)", text, status, "Motion Induced Interruptions"]
+    status, _ = mii_verdict(mii)
+    risk = str(mii.get("graham_risk") or "") or "not rated"
+    return ["MII rate (Graham)", f"{format_value(float(mii['graham_per_minute']), 3)} MII/min, risk level {risk}",
+            status, "Motion Induced Interruptions", f"ok up to {format_value(MII_OK_PER_MIN)}/min (NATO STANAG "
+            f"4154, thesis Table 1.4), fail from {format_value(MII_FAIL_PER_MIN)}/min (Graham 1990 severe, thesis "
+            "Table 2.7)"]
 
 
 _CHECKS = (_damage_check, _sync_check, _calibration_check, _stability_check, _imu_video_check, _mii_check,
@@ -98,7 +115,7 @@ _CHECKS = (_damage_check, _sync_check, _calibration_check, _stability_check, _im
 
 
 def assess_trial(r: ReportInputs) -> list[list[str]]:
-    """The at-a-glance checks: rows ``[check, value, verdict, section]`` for what the trial has.
+    """The at-a-glance checks: rows ``[check, value, verdict, section, threshold]`` for what the trial has.
 
     Verdicts: damaged IMU units (ok if none, warn up to 5 %), clock offset
     uncertainty (ok up to 5 ms, warn up to one field, 20 ms), reprojection RMS
@@ -107,8 +124,8 @@ def assess_trial(r: ReportInputs) -> list[list[str]]:
     5.4, warn up to twice that), the MII rate (:func:`trialproc.report.motion.mii_verdict`:
     ok up to STANAG 4154's 1/min, fail from Graham's severe level, 3/min), the
     designed model's normalised fit (:func:`trialproc.report.sway.fit_verdict`: ok
-    from 50 %, fail below 0 %). The last cell of a row is the title of the
-    section that shows the check.
+    from 50 %, fail below 0 %). The fourth cell of a row is the title of the
+    section that shows the check, the last its thresholds with their source.
     """
     return [row for check in _CHECKS if (row := check(r)) is not None]
 
@@ -164,8 +181,9 @@ def build_summary_section(r: ReportInputs, sections: Sequence[Section] | None = 
     titles = {s.title for s in sections}
     tables = []
     if checks:
-        check_rows: list[list[Cell]] = [[*c[:3], Link(c[3], c[3]) if c[3] in titles else c[3]] for c in checks]
-        tables.append(Table(["check", "value", "verdict", "details in"], check_rows,
+        check_rows: list[list[Cell]] = [[*c[:3], c[4], Link(c[3], c[3]) if c[3] in titles else c[3]]
+                                        for c in checks]
+        tables.append(Table(["check", "value", "verdict", "threshold (source)", "details in"], check_rows,
                             "ok / warn / fail as the thresholds in each section say; a missing row is a check the "
                             "trial has no data for."))
     tables.append(Table(["item", "value"], rows))
