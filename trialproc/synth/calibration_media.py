@@ -101,7 +101,7 @@ def chessboard_outline(n_cols: int, n_rows: int, square_m: float) -> Array:
 
 
 def make_target_field(
-    *, cols: int = 7, rows: int = 5, spacing_m: float = 0.1, depth_m: float = 0.15, diameter_m: float = 0.02,
+    *, cols: int = 7, rows: int = 5, spacing_m: float = 0.12, depth_m: float = 0.1, diameter_m: float = 0.02,
     reference_scale: float = 2.0, seed: int = 0,
 ) -> tuple[list[str], Array, Array]:
     """A test field of circular targets on a grid, raised on posts of random height (3-D) or flat.
