@@ -5,6 +5,7 @@ from __future__ import annotations
 import datetime as dt
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from trialproc.errors import InputError
@@ -62,3 +63,99 @@ def test_a_camera_in_no_library_says_where_it_looked(tmp_path: Path, monkeypatch
     write_calibration(root / "calibration", _entry("lib-cam1", "2010-01-01", 500.0))
     with pytest.raises(InputError, match=r"no calibration of camera 'lib-cam2' in .*trial/calibration, .*user, "):
         run_pipeline(load_manifest(root, check_files=False), PIPELINE)
+
+
+def _calibration_trial(root: Path, media: list[str], target: list[str]) -> Path:
+    _trial(root)
+    text = (root / "trial.toml").read_text().replace(
+        'calibration = "lib-cam1"', "calibration = \"lib-cam1\"\ncalibration_media = [" +
+        ", ".join(f'"{m}"' for m in media) + "]")
+    (root / "trial.toml").write_text(text + "\n[calibration_target]\n" + "\n".join(target) + "\n")
+    return root
+
+
+def _only_cam1(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("TRIALPROC_CALIBRATION", str(tmp_path / "user"))
+    write_calibration(tmp_path / "user", _entry("lib-cam2", "2010-05-01", 520.0))
+
+
+EVERY_FRAME = Pipeline("interior-only", ("interior",), params={"interior": {"every_nth_frame": 1}})
+
+
+def test_an_interlaced_calibration_video_is_used_field_by_field(tmp_path: Path,
+                                                                 monkeypatch: pytest.MonkeyPatch) -> None:
+    from trialproc.io.video import write_video_mjpeg
+    from trialproc.synth.calibration_media import (
+        CalibrationRenderer,
+        chessboard_outline,
+        chessboard_points,
+        interlaced_frames,
+        target_motions,
+    )
+
+    _only_cam1(tmp_path, monkeypatch)
+    truth = CameraModel(640, 360, 531.2, 529.0, 321.3, 179.0, k1=-0.105, k2=0.085)
+    r = CalibrationRenderer(truth)
+    pts = np.vstack([chessboard_points(10, 7, 0.05), chessboard_outline(10, 7, 0.05)])
+    motions = target_motions(truth, pts, 6, seed=8, moving=[True, True, False, True, True, True])
+    frames = interlaced_frames(lambda R, t: r.chessboard(R, t, n_cols=10, n_rows=7, square_m=0.05), motions, seed=8)
+    root = _calibration_trial(tmp_path / "trial", ["calib/board.avi"],
+                              ['pattern = "chessboard"', "rows = 6", "cols = 9", "square_m = 0.05"])
+    (root / "calib").mkdir()
+    write_video_mjpeg(root / "calib" / "board.avi", (f for _, f in frames), quality=98)
+    rep = run_pipeline(load_manifest(root, check_files=False), EVERY_FRAME)
+    cam = rep.records[0].summary["cameras"]["cam1"]
+    assert cam["media_used"] == "fields and frames"
+    assert (cam["n_frames_still"], cam["n_frames_moving"]) == (1, 5)
+    assert cam["n_frame_views"] == 1 and cam["n_field_views"] >= 8
+    entry = read_calibration(root / "out" / cam["path"])
+    assert entry.model.size == (640, 360) and entry.quality["media_used"] == "fields and frames"
+    # the frame camera (a field's is fy/2, cy/2: 265 px and 90 px off); six frames of Motion-JPEG say no more
+    assert abs(entry.model.fy - truth.fy) < 0.03 * truth.fy and abs(entry.model.cy - truth.cy) < 10
+
+
+def test_a_target_field_calibrates_through_the_manifest(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import cv2
+
+    from trialproc.io.target_field import write_target_field
+    from trialproc.synth.calibration_media import (
+        CalibrationRenderer,
+        interlaced_frames,
+        make_target_field,
+        target_motions,
+    )
+
+    _only_cam1(tmp_path, monkeypatch)
+    truth = CameraModel(640, 360, 531.2, 529.0, 321.3, 179.0, k1=-0.105, k2=0.085)
+    r = CalibrationRenderer(truth)
+    ids, pts, diam = make_target_field(depth_m=0.1, seed=2)
+    pictures = [f"calib/view{i}.png" for i in range(6)]
+    root = _calibration_trial(tmp_path / "trial", pictures, ['pattern = "field"', 'file = "calib/field.csv"',
+                                                             'polarity = "bright"'])
+    (root / "calib").mkdir()
+    write_target_field(root / "calib" / "field.csv", ids, pts, diam)
+    motions = target_motions(truth, pts, 6, seed=2, distance_m=(0.9, 1.6))
+    for i, (_, img) in enumerate(interlaced_frames(lambda R, t: r.target_field(R, t, pts, diam), motions, seed=2)):
+        cv2.imwrite(str(root / pictures[i]), img)
+    rep = run_pipeline(load_manifest(root, check_files=False), EVERY_FRAME)
+    cam = rep.records[0].summary["cameras"]["cam1"]
+    assert cam["media_used"] == "frames" and cam["n_views"] >= 5
+    entry = read_calibration(root / "out" / cam["path"])
+    assert entry.target["pattern"] == "field" and entry.target["n_targets"] == len(ids)
+    assert abs(entry.model.fx - truth.fx) < 0.005 * truth.fx and entry.rms_px < 0.1
+    # the field's file is an input of the stage: a change reruns it
+    assert run_pipeline(load_manifest(root, check_files=False), EVERY_FRAME).cached == ["interior"]
+    write_target_field(root / "calib" / "field.csv", ids, pts * 1.001, diam)
+    assert run_pipeline(load_manifest(root, check_files=False), EVERY_FRAME).ran == ["interior"]
+
+
+def test_calibration_settings_are_checked_by_name(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from trialproc.errors import ManifestError, MissingInputError
+
+    _only_cam1(tmp_path, monkeypatch)
+    root = _calibration_trial(tmp_path / "trial", ["video/cam1.avi"], ['pattern = "field"', 'file = "none.csv"'])
+    with pytest.raises(MissingInputError, match=r"none.csv: no such file \(named by calibration_target.file\)"):
+        run_pipeline(load_manifest(root, check_files=False), PIPELINE)
+    bad = Pipeline("interior-only", ("interior",), params={"interior": {"calibration_fields": "weave"}})
+    with pytest.raises(ManifestError, match=r"params.interior.calibration_fields.*one of 'auto', 'fields', 'frames'"):
+        run_pipeline(load_manifest(root, check_files=False), bad)

@@ -17,11 +17,13 @@ Method
 ------
 For every frame, the target is searched in both fields (each with its rows
 doubled by linear interpolation, as the detectors expect square pixels; the
-points are mapped back to the field's rows). When both show it and
-their corners, mapped to frame rows, agree within ``still_px`` (RMS over the
-corners, frame pixels), the board was still: the whole frame is one view (a
-progressive video always passes this test). Otherwise every field that shows
-the target is a view of its own. All views enter **one** adjustment
+points are mapped back to the field's rows). When both show it and the
+board's motion between them (:func:`board_displacement`: the coherent part
+of the corners' displacement, frame pixels) is at most ``still_px``, the
+board was still: the whole frame is one view (a progressive video always
+passes this test). When only one field shows the target, the frame is
+used if the detector finds it there and does not refuse it as combed.
+Otherwise every field that shows the target is a view of its own. All views enter **one** adjustment
 (:func:`trialproc.photogrammetry.calibrate.calibrate_camera`, the board
 cases' own) in *half-frame coordinates* ``(u, v / 2)``: there a field point is
 ``(u, r + p / 2)``, both fields and the frames follow the single camera
@@ -170,23 +172,34 @@ def frame_model(field: CameraModel, parity: int, frame_height: int) -> CameraMod
 
 
 def board_displacement(top: TargetView, bottom: TargetView) -> float:
-    """RMS displacement (frame pixels) between the target's points in the top and the bottom field.
+    """How far the target moved between the top and the bottom field: RMS over its points, frame pixels.
 
-    Points are paired by their target coordinates; a board whose corner order
-    one detector reversed (a chessboard seen turned by 180 deg) is paired in
-    reverse. ``inf`` when no pairing covers at least half the points.
+    The displacement of each point (mapped to frame rows) is fitted by an
+    affine map of the image position, and the RMS of the *fitted*
+    displacement is returned: a board's motion between the fields (a shift,
+    a turn, a change of distance) is coherent and stays in, while the
+    incoherent scatter of the corners, which a sharp, aliased field gives
+    even when nothing moves (up to half a field row), mostly falls out.
+    Points are paired by their target coordinates, or by index, or in
+    reverse (a chessboard whose corner order one detection reversed); the
+    pairing that fits best is taken. ``inf`` when no pairing covers half the points.
     """
     a, b = _to_frame(top.image_points, 0), _to_frame(bottom.image_points, 1)
-    best = np.inf
-    candidates = [b, b[::-1]] if len(a) == len(b) else []
-    keys = {tuple(np.round(p, 9)): i for i, p in enumerate(bottom.object_points)}
-    idx = [(i, keys.get(tuple(np.round(p, 9)))) for i, p in enumerate(top.object_points)]
-    pairs = [(i, j) for i, j in idx if j is not None]
-    for cand in candidates:
-        best = min(best, float(np.sqrt(np.mean(np.sum((a - cand) ** 2, axis=1)))))
-    if 2 * len(pairs) >= len(a):
-        ia, jb = np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
-        best = min(best, float(np.sqrt(np.mean(np.sum((a[ia] - b[jb]) ** 2, axis=1)))))
+    pairings = [(np.arange(len(a)), np.arange(len(b))), (np.arange(len(a)), np.arange(len(b))[::-1])] \
+        if len(a) == len(b) else []
+    keys = {tuple(np.round(p, 9)): j for j, p in enumerate(bottom.object_points)}
+    common = [(i, keys[k]) for i, k in enumerate(tuple(np.round(p, 9)) for p in top.object_points) if k in keys]
+    if 2 * len(common) >= len(a) and len(common) >= 3:
+        pairings.append((np.array([c[0] for c in common]), np.array([c[1] for c in common])))
+    best, best_resid = np.inf, np.inf
+    for ia, ib in pairings:
+        A = np.column_stack([a[ia], np.ones(len(ia))])
+        d = b[ib] - a[ia]
+        coef = np.linalg.lstsq(A, d, rcond=None)[0]
+        fitted = A @ coef
+        resid = float(np.mean(np.sum((d - fitted) ** 2, axis=1)))
+        if resid < best_resid:
+            best, best_resid = float(np.sqrt(np.mean(np.sum(fitted**2, axis=1)))), resid
     return best
 
 
@@ -233,8 +246,10 @@ def detect_media_views(
     target : CalibrationTarget
     mode : {"auto", "fields", "frames"}
         ``"auto"``: the frame when both fields show the target still (see the
-        module notes), else each field that shows it; ``"fields"``: always
-        the fields; ``"frames"``: always the frame (progressive media).
+        module notes), or when only one field shows it and the frame passes
+        the detector's comb check; else each field that shows it;
+        ``"fields"``: always the fields; ``"frames"``: always the frame
+        (progressive media).
     still_px : float
         Largest RMS displacement of the target between the two fields still
         called still, frame pixels.
@@ -258,10 +273,10 @@ def detect_media_views(
     still = None
     if fields[0] is not None and fields[1] is not None:
         still = board_displacement(fields[0], fields[1]) <= still_px
-        if still and mode == "auto":
-            v = _detect(img, target, label)
-            if v is not None:
-                return [MediaView(v, "frame")], True
+    if mode == "auto" and still is not False and any(f is not None for f in fields):
+        v = _detect(img, target, label)  # the detector's own comb check refuses a combed frame
+        if v is not None:
+            return [MediaView(v, "frame")], still
     return [MediaView(f, "field", p) for p, f in enumerate(fields) if f is not None], still
 
 

@@ -1,8 +1,14 @@
 """The ``interior`` stage: each camera's intrinsics, calibrated from its media or taken from a calibration library.
 
-A camera with ``calibration_media`` (chessboard video or images) is
-calibrated from them (:func:`trialproc.photogrammetry.calibrate.calibrate_from_frames`,
-the function ``trialproc calibrate`` uses); any other takes the library entry
+A camera with ``calibration_media`` (a target's video or images) is
+calibrated from them: a board (chessboard, circle grid, ChArUco) with
+:func:`trialproc.photogrammetry.field_media.calibrate_interlaced` (a video's
+frames whole when the board is still between their two fields, else field by
+field with each field's own geometry; the model is always the frame camera),
+a target field (``[calibration_target] pattern = "field"``) with
+:func:`trialproc.photogrammetry.target_field.calibrate_target_field`. The
+summary says which media were used (``media_used``: frames, fields, or fields
+and frames) and how many views of each. Any other camera takes the library entry
 valid at the trial's date from the first library that holds it: the
 trial's ``calibration/`` folder, the user's library, the shipped one
 (:func:`trialproc.resources.calibration_libraries`). Either way the entry is
@@ -13,7 +19,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from ...manifest import Manifest
 from ..stage import Stage, StageContext, StageOutput
@@ -31,28 +37,61 @@ class InteriorParams:
     max_views: int = 25
     #: drop the views whose RMS stands out and adjust again
     reject_views: bool = True
+    #: a board video's frames: "auto" (whole when the board is still between the fields, else each field),
+    #: "fields" (always each field) or "frames" (progressive media); still images are always whole
+    calibration_fields: Literal["auto", "fields", "frames"] = "auto"
+    #: largest RMS motion of the board between the two fields of a frame still called still, frame pixels
+    still_px: float = 0.5
+
+
+def _media_mode(cam: Any, params: InteriorParams) -> str:
+    from ...io.images import VIDEO_EXTENSIONS
+
+    videos = any(p.is_dir() or p.suffix.lower() in VIDEO_EXTENSIONS for p in cam.calibration_media)
+    return params.calibration_fields if videos else "frames"
 
 
 def _calibrate(m: Manifest, cam: Any, params: InteriorParams) -> tuple[Path, dict[str, Any]]:
     from ... import __version__
     from ...io.calibration_store import CalibrationEntry, write_calibration
     from ...io.images import iter_media_frames
-    from ...photogrammetry.calibrate import CalibrationTarget, calibrate_from_frames
 
     t = m.target
     frames = iter_media_frames(cam.calibration_media, every=params.every_nth_frame,
                                key=f"camera {cam.id} calibration_media")
-    res = calibrate_from_frames(frames, CalibrationTarget(t.pattern, t.rows, t.cols, t.square_m, t.subpix_window),
-                                max_views=params.max_views, reject=params.reject_views, what=f"camera {cam.id}: ",
-                                hint="check [calibration_target] (rows and cols count inner corners for a "
-                                     "chessboard) and that the whole target is in view")
-    entry = CalibrationEntry(cam.calibration or cam.id, m.trial.date, res.model, res.rms_px, None,
-                             {"pattern": t.pattern, "rows": t.rows, "cols": t.cols, "square_m": t.square_m},
-                             {"n_views": len(res.views), "rejected_views": res.rejected, "n_images": res.n_images},
+    what = f"camera {cam.id}: "
+    if t.pattern == "field":
+        from ...io.target_field import read_target_field
+        from ...photogrammetry.target_field import calibrate_target_field
+
+        tf = read_target_field(t.file or "", key="calibration_target.file")
+        res = calibrate_target_field(frames, tf, polarity=t.polarity, max_views=params.max_views,
+                                     reject=params.reject_views, what=what)
+        target: dict[str, Any] = {"pattern": "field", "file": tf.source, "n_targets": len(tf.ids)}
+        media = {"media_used": "frames", "n_frame_views": len(res.views), "n_field_views": 0}
+    else:
+        res, target, media = _calibrate_board(m, cam, params, frames, what)
+    quality = {"n_views": len(res.views), "rejected_views": res.rejected, "n_images": res.n_images, **media}
+    entry = CalibrationEntry(cam.calibration or cam.id, m.trial.date, res.model, res.rms_px, None, target, quality,
                              {"trialproc": __version__})
     path = write_calibration(m.out_dir / "calibration", entry)
     return path, {"source": "calibration_media", "path": str(path.relative_to(m.out_dir)), "rms_px": res.rms_px,
-                  "n_views": len(res.views), "rejected_views": list(res.rejected)}
+                  "n_views": len(res.views), "rejected_views": list(res.rejected), **media}
+
+
+def _calibrate_board(m: Manifest, cam: Any, params: InteriorParams, frames: Any,
+                     what: str) -> tuple[Any, dict[str, Any], dict[str, Any]]:
+    from ...photogrammetry.calibrate import CalibrationTarget
+    from ...photogrammetry.field_media import calibrate_interlaced
+
+    t = m.target
+    res = calibrate_interlaced(frames, CalibrationTarget(t.pattern, t.rows, t.cols, t.square_m, t.subpix_window),
+                               mode=_media_mode(cam, params), still_px=params.still_px, max_views=params.max_views,
+                               reject=params.reject_views, what=what,
+                               hint="check [calibration_target] (rows and cols count inner corners for a "
+                                    "chessboard) and that the whole target is in view")
+    target = {"pattern": t.pattern, "rows": t.rows, "cols": t.cols, "square_m": t.square_m}
+    return res.result, target, res.summary()
 
 
 def _from_library(m: Manifest, cam: Any) -> tuple[Path, dict[str, Any]]:
@@ -83,7 +122,17 @@ def _inputs(m: Manifest) -> list[Path]:
     from ...resources import calibration_libraries
 
     libraries = calibration_libraries(m.root)
-    return [p for c in m.cameras for p in (c.calibration_media or library_files(libraries, c.calibration or c.id))]
+    files = [p for c in m.cameras for p in (c.calibration_media or library_files(libraries, c.calibration or c.id))]
+    if m.target.file is not None and m.target.file.is_file() and any(c.calibration_media for c in m.cameras):
+        files.append(m.target.file)
+    return [f for p in files for f in (_media_in(p) if p.is_dir() else [p])]
+
+
+def _media_in(folder: Path) -> list[Path]:
+    """The images and videos a calibration media folder stands for (those ``iter_media_frames`` reads)."""
+    from ...io.images import IMAGE_EXTENSIONS, VIDEO_EXTENSIONS
+
+    return sorted(f for f in folder.iterdir() if f.suffix.lower() in VIDEO_EXTENSIONS | IMAGE_EXTENSIONS)
 
 
 def _no_cameras(m: Manifest) -> str | None:
