@@ -218,6 +218,8 @@ class Manifest:
         files += list(self.static_videos.values())
         if self.static_file is not None:
             files.append(self.static_file)
+        if self.target.file is not None:
+            files.append(self.target.file)
         return files
 
 
