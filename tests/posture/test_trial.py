@@ -173,3 +173,16 @@ def test_phi_rates_come_from_the_filtered_rate_gyro(deck, thesis_body):
     # several times the deck's true 4.5 deg/s^2
     diff = np.gradient(np.gradient(noisy, t), t)
     assert np.abs(diff - acc)[10:-10].max() > 3 * np.abs(acc).max()
+
+
+def test_the_delay_sigma_carries_the_lean_clock_tie(deck, thesis_body, rng):
+    # the lean's clock against the deck's shifts the fitted delay one for one: its sigma adds in quadrature
+    meas = _lean(deck, thesis_body, wn=2.6, zeta=0.85)
+    meas = meas.with_columns({"alpha": meas.column("alpha") + rng.normal(0, 2e-4, len(meas))}, {"alpha": "rad"})
+    res = analyse_posture(deck, thesis_body, facing="port", model=ModelInfo(), measured_alpha=meas,
+                          lean_clock_sigma_s=0.004)
+    row = {p["name"]: p for p in res.summary()["identification"]["parameters"]}["delay_s"]
+    assert row["sigma_fit"] == res.identification.std["delay_s"] and row["sigma_clock"] == 0.004
+    assert row["sigma"] == pytest.approx(np.hypot(row["sigma_fit"], 0.004))
+    with pytest.raises(ParameterError, match="lean_clock_sigma_s: must be finite and >= 0"):
+        analyse_posture(deck, thesis_body, facing="port", model=ModelInfo(), lean_clock_sigma_s=-1.0)

@@ -105,6 +105,9 @@ class PostureAnalysis:
         Start of the record left out of the comparison and the fit, s.
     rates : bool
         Whether ``phi'``, ``phi''`` came from the rate gyro.
+    lean_clock_sigma_s : float
+        Uncertainty of the lean's clock against the deck's, s: it shifts the
+        fitted delay one for one, so the summary adds it to the delay's sigma.
     """
 
     body: BodyParams
@@ -120,6 +123,7 @@ class PostureAnalysis:
     max_lag_s: float = 2.0
     lead_in_s: float = 0.0
     rates: bool = False
+    lean_clock_sigma_s: float = 0.0
 
     def comparison_settings(self) -> dict[str, Any]:
         """How the lean was compared: band, filter, order and the lag window."""
@@ -141,10 +145,21 @@ class PostureAnalysis:
         ident = self.identification
         if ident is not None:
             out["identification"] = {
-                "parameters": ident.estimates(), "rmse": float(ident.rmse), "fit_percent": float(ident.fit_percent),
+                "parameters": self._estimates(ident), "rmse": float(ident.rmse),
+                "fit_percent": float(ident.fit_percent),
                 "success": bool(ident.success), "not_identifiable": list(ident.not_identifiable),
                 "lead_in_s": self.lead_in_s,
                 "sigma_inflation": {k: float(np.sqrt(v)) for k, v in ident.extra.get("n_over_n_eff", {}).items()}}
+        return out
+
+
+    def _estimates(self, ident: IdentificationResult) -> list[dict[str, Any]]:
+        """The fit's estimates, the delay's sigma with the lean clock's added (``sigma_fit``, ``sigma_clock``)."""
+        out = ident.estimates()
+        for e in out:
+            if e["name"] == "delay_s" and e["sigma"] is not None:
+                c = float(self.lean_clock_sigma_s)
+                e.update(sigma_fit=e["sigma"], sigma_clock=c, sigma=float(np.hypot(e["sigma"], c)))
         return out
 
 
@@ -196,6 +211,7 @@ def analyse_posture(
     filter_order: int = 4,
     max_lag_s: float = 2.0,
     lead_in_s: float = LEAD_IN_S,
+    lean_clock_sigma_s: float = 0.0,
 ) -> PostureAnalysis:
     """Simulate the model on a trial's deck motion; compare it with (and fit it to) the measured lean.
 
@@ -225,6 +241,9 @@ def analyse_posture(
     lead_in_s : float
         Start of the record left out of the comparison and the fit, s (at
         most a quarter of the record).
+    lean_clock_sigma_s : float
+        Uncertainty of the measured lean's clock against the deck's (the
+        person IMU's tie to the trial clock), s; added to the delay's sigma.
 
     Returns
     -------
@@ -253,7 +272,9 @@ def analyse_posture(
     span = float(t[-1] - t[0]) + float(np.median(np.diff(t)))  # the record's duration, n samples x step
     lead = min(check_positive("lead_in_s", lead_in_s, strict=False), 0.25 * span)
     result = PostureAnalysis(body, design, model.observer, sim, band_hz=band, filter=filter,
-                             filter_order=filter_order, max_lag_s=max_lag_s, lead_in_s=lead, rates=rates)
+                             filter_order=filter_order, max_lag_s=max_lag_s, lead_in_s=lead, rates=rates,
+                             lean_clock_sigma_s=check_positive("lean_clock_sigma_s", lean_clock_sigma_s,
+                                                               strict=False))
     if measured_alpha is None:
         return result
     y = _measured_on(t, measured_alpha, band, filter, filter_order)

@@ -4,7 +4,8 @@ lean (thesis 4, 5.5.3); :func:`trialproc.posture.trial.analyse_posture` does the
 Writes ``streams/simulation`` (the ``[model]`` design), ``alpha_compared`` (the measured lean band-passed like
 the deck motion and the simulated one on common instants: what the agreement figures were computed from, for
 the report to draw) and, after a fit, ``simulation_identified``. ``bridged_share`` in the summary: the share of
-the deck samples the model ran on that are bridged over lost input or missing (issue 17).
+the deck samples the model ran on that are bridged over lost input or missing (issue 17). The delay's sigma
+includes the person IMU's clock tie (``sync.json``): the lean's clock error shifts the fitted delay one for one.
 """
 
 from __future__ import annotations
@@ -19,15 +20,19 @@ def posture_stage(ctx: StageContext) -> StageOutput:
     """Simulate the model on the deck motion at the ankle; compare with (and fit to) the measured alpha."""
     from ...filters import unsound_share
     from ...io.streams import read_stream, write_stream
+    from ...io.sync_json import read_sync_json
     from ...posture.trial import DECK_INPUT_COLUMNS, analyse_posture
 
     m = ctx.manifest
     alpha = read_stream(ctx.file("angles", "alpha_measured")) if ctx.has("angles", "alpha_measured") else None
     deck = read_stream(ctx.file("deck_motion", "ship_at_subject"))
+    clocks = read_sync_json(ctx.file("sync", "sync"))[1] if ctx.has("sync", "sync") else {}
+    tie = clocks.get("person")
     res = analyse_posture(deck, subject_body(ctx),
                           facing=m.subject.facing, model=m.model, measured_alpha=alpha,
                           band_hz=m.processing.band_hz, filter=m.processing.filter,
-                          filter_order=m.processing.filter_order)
+                          filter_order=m.processing.filter_order,
+                          lean_clock_sigma_s=0.0 if tie is None else tie.offset_sigma_s)
     streams = m.out_dir / "streams"
     out = StageOutput(summary=res.summary() | {"bridged_share": unsound_share(deck, DECK_INPUT_COLUMNS)})
     out.files["simulation"] = write_stream(res.simulation.to_stream().replace(source="posture:design"),
@@ -41,4 +46,4 @@ def posture_stage(ctx: StageContext) -> StageOutput:
     return out
 
 
-STAGES = (Stage("posture", posture_stage, needs=("deck_motion", "angles", "static_com")),)
+STAGES = (Stage("posture", posture_stage, needs=("deck_motion", "angles", "static_com", "sync")),)
