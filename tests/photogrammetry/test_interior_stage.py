@@ -14,6 +14,7 @@ from trialproc.manifest import load_manifest
 from trialproc.photogrammetry.camera import CameraModel
 from trialproc.runner.core import run_pipeline
 from trialproc.runner.pipeline import Pipeline
+from trialproc.synth.calibration_media import CalibrationRenderer, interlaced_frames, target_motions
 
 PIPELINE = Pipeline("interior-only", ("interior",))
 
@@ -74,9 +75,12 @@ def _calibration_trial(root: Path, media: list[str], target: list[str]) -> Path:
     return root
 
 
-def _only_cam1(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def _only_cam1(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> tuple[CameraModel, CalibrationRenderer]:
+    """cam2 from the user's library; cam1's true camera and its renderer."""
     monkeypatch.setenv("TRIALPROC_CALIBRATION", str(tmp_path / "user"))
     write_calibration(tmp_path / "user", _entry("lib-cam2", "2010-05-01", 520.0))
+    truth = CameraModel(640, 360, 531.2, 529.0, 321.3, 179.0, k1=-0.105, k2=0.085)
+    return truth, CalibrationRenderer(truth)
 
 
 EVERY_FRAME = Pipeline("interior-only", ("interior",), params={"interior": {"every_nth_frame": 1}})
@@ -85,17 +89,9 @@ EVERY_FRAME = Pipeline("interior-only", ("interior",), params={"interior": {"eve
 def test_an_interlaced_calibration_video_is_used_field_by_field(tmp_path: Path,
                                                                  monkeypatch: pytest.MonkeyPatch) -> None:
     from trialproc.io.video import write_video_mjpeg
-    from trialproc.synth.calibration_media import (
-        CalibrationRenderer,
-        chessboard_outline,
-        chessboard_points,
-        interlaced_frames,
-        target_motions,
-    )
+    from trialproc.synth.calibration_media import chessboard_outline, chessboard_points
 
-    _only_cam1(tmp_path, monkeypatch)
-    truth = CameraModel(640, 360, 531.2, 529.0, 321.3, 179.0, k1=-0.105, k2=0.085)
-    r = CalibrationRenderer(truth)
+    truth, r = _only_cam1(tmp_path, monkeypatch)
     pts = np.vstack([chessboard_points(10, 7, 0.05), chessboard_outline(10, 7, 0.05)])
     motions = target_motions(truth, pts, 6, seed=8, moving=[True, True, False, True, True, True])
     frames = interlaced_frames(lambda R, t: r.chessboard(R, t, n_cols=10, n_rows=7, square_m=0.05), motions, seed=8)
@@ -118,16 +114,9 @@ def test_a_target_field_calibrates_through_the_manifest(tmp_path: Path, monkeypa
     import cv2
 
     from trialproc.io.target_field import write_target_field
-    from trialproc.synth.calibration_media import (
-        CalibrationRenderer,
-        interlaced_frames,
-        make_target_field,
-        target_motions,
-    )
+    from trialproc.synth.calibration_media import make_target_field
 
-    _only_cam1(tmp_path, monkeypatch)
-    truth = CameraModel(640, 360, 531.2, 529.0, 321.3, 179.0, k1=-0.105, k2=0.085)
-    r = CalibrationRenderer(truth)
+    truth, r = _only_cam1(tmp_path, monkeypatch)
     ids, pts, diam = make_target_field(depth_m=0.1, seed=2)
     pictures = [f"calib/view{i}.png" for i in range(6)]
     root = _calibration_trial(tmp_path / "trial", pictures, ['pattern = "field"', 'file = "calib/field.csv"',
@@ -152,7 +141,8 @@ def test_a_target_field_calibrates_through_the_manifest(tmp_path: Path, monkeypa
 def test_calibration_settings_are_checked_by_name(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     from trialproc.errors import ManifestError, MissingInputError
 
-    _only_cam1(tmp_path, monkeypatch)
+    monkeypatch.setenv("TRIALPROC_CALIBRATION", str(tmp_path / "user"))
+    write_calibration(tmp_path / "user", _entry("lib-cam2", "2010-05-01", 520.0))
     root = _calibration_trial(tmp_path / "trial", ["video/cam1.avi"], ['pattern = "field"', 'file = "none.csv"'])
     with pytest.raises(MissingInputError, match=r"none.csv: no such file \(named by calibration_target.file\)"):
         run_pipeline(load_manifest(root, check_files=False), PIPELINE)
