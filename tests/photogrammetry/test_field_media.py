@@ -122,3 +122,11 @@ def test_a_board_shown_in_no_frame_is_refused_with_the_count() -> None:
     with pytest.raises(CalibrationError, match="cam9: no chessboard of 9x6 found in any of 3 image\\(s\\) or their "
                                                "fields; check"):
         calibrate_interlaced(iter(frames), BOARD, what="cam9: ")
+
+
+def test_a_poor_interlaced_calibration_is_refused_with_the_gate_named(render: Callable[..., np.ndarray]) -> None:
+    from trialproc.photogrammetry.calibrate import CalibrationRefusedError
+
+    motions = target_motions(TRUTH, IN_VIEW, 3, seed=4, moving=True)  # 6 field views: fewer than the gate's 8
+    with pytest.raises(CalibrationRefusedError, match=r"(?s)cam9: calibration refused by .*quality gate.*views"):
+        calibrate_interlaced(interlaced_frames(render, motions, seed=4), BOARD, what="cam9: ", refuse_poor=True)

@@ -138,3 +138,14 @@ def test_a_3d_view_starts_from_its_dlt(renderer: CalibrationRenderer) -> None:
                         for lab, img in _pictures(renderer, _field(0.0), 1, seed=6)[0]) if v is not None]
     assert flat and initial_camera(flat, (640, 360)) is None  # OpenCV starts a planar field alone
 
+
+
+def test_a_poor_target_field_calibration_is_refused_with_the_gate_named(renderer: CalibrationRenderer) -> None:
+    from trialproc.photogrammetry.calibrate import CalibrationRefusedError
+
+    field = _field(0.1, seed=2)
+    frames, _ = _pictures(renderer, field, 5, seed=2)
+    with pytest.raises(CalibrationRefusedError, match=r"(?s)cam2: calibration refused by .*quality gate.*views"):
+        calibrate_target_field(iter(frames), field, what="cam2: ", refuse_poor=True)
+    res = calibrate_target_field(iter(frames), field)  # written, with the failed gate said
+    assert any(line.startswith("views") for line in res.failed_gates) and res.n_found == 5

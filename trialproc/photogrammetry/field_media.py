@@ -46,7 +46,15 @@ from numpy.typing import NDArray
 
 from .._check import check_option, check_positive
 from ..errors import CalibrationError, ParameterError
-from .calibrate import CalibrationResult, CalibrationTarget, TargetView, calibrate_camera, detect_target, select_views
+from .calibrate import (
+    CalibrationRefusedError,
+    CalibrationResult,
+    CalibrationTarget,
+    TargetView,
+    calibrate_camera,
+    detect_target,
+    select_views,
+)
 from .camera import CameraModel
 
 __all__ = [
@@ -344,6 +352,7 @@ def calibrate_interlaced(
     what: str = "",
     hint: str = "check the pattern, its rows and columns (inner corners for a chessboard) and that the whole "
                 "target is in view",
+    refuse_poor: bool = False,
     **adjust: Any,
 ) -> MediaCalibration:
     """Calibrate a camcorder from its calibration video, field by field or frame by frame (module notes).
@@ -361,6 +370,9 @@ def calibrate_interlaced(
     reject : bool
     what, hint : str
         Start and end of the message when no frame shows the target.
+    refuse_poor : bool
+        Raise :class:`~trialproc.photogrammetry.calibrate.CalibrationRefusedError` when a quality gate fails
+        (as :func:`~trialproc.photogrammetry.calibrate.calibrate_from_frames`).
     **adjust
         Passed to :func:`~trialproc.photogrammetry.calibrate.calibrate_camera` (``terms``, ``fix``, ...).
 
@@ -373,6 +385,8 @@ def calibrate_interlaced(
     ------
     CalibrationError
         The target is in no frame or field, or in too few.
+    CalibrationRefusedError
+        A quality gate failed and ``refuse_poor`` is true.
     """
     if int(max_views) < 1:
         raise ParameterError("max_views", f"must be at least 1, got {max_views}")
@@ -386,5 +400,8 @@ def calibrate_interlaced(
         n_moving += still is False
     if not views:
         raise CalibrationError(f"{what}no {target.describe()} found in any of {n} image(s) or their fields; {hint}")
-    return calibrate_media_views(views, max_views=max_views, reject=reject, n_images=n, n_still=n_still,
-                                 n_moving=n_moving, **adjust)
+    res = calibrate_media_views(views, max_views=max_views, reject=reject, n_images=n, n_still=n_still,
+                                n_moving=n_moving, **adjust)
+    if res.result.failed_gates and refuse_poor:
+        raise CalibrationRefusedError(what, res.result.failed_gates, res.result)
+    return res

@@ -60,7 +60,7 @@ from numpy.typing import NDArray
 
 from .._check import check_option, check_shape
 from ..errors import CalibrationError, ParameterError
-from .calibrate import CalibrationResult, TargetView, calibrate_camera, select_views
+from .calibrate import CalibrationRefusedError, CalibrationResult, TargetView, calibrate_camera, select_views
 from .camera import CameraModel
 
 __all__ = [
@@ -566,6 +566,7 @@ def calibrate_target_field(
     max_views: int = 25,
     reject: bool = True,
     what: str = "",
+    refuse_poor: bool = False,
     **adjust: Any,
 ) -> CalibrationResult:
     """Calibrate a camera from pictures of a target field: detect, identify, start, adjust.
@@ -582,6 +583,9 @@ def calibrate_target_field(
     reject : bool
     what : str
         Start of the message when no picture shows the field (which camera).
+    refuse_poor : bool
+        Raise :class:`~trialproc.photogrammetry.calibrate.CalibrationRefusedError` when a quality gate fails
+        (as :func:`~trialproc.photogrammetry.calibrate.calibrate_from_frames`).
     **adjust
         Passed to :func:`~trialproc.photogrammetry.calibrate.calibrate_camera` (``terms``, ``fix``, ...).
 
@@ -595,6 +599,8 @@ def calibrate_target_field(
     ------
     CalibrationError
         The field is identified in no picture, or in too few.
+    CalibrationRefusedError
+        A quality gate failed and ``refuse_poor`` is true.
     """
     if int(max_views) < 1:
         raise ParameterError("max_views", f"must be at least 1, got {max_views}")
@@ -614,4 +620,7 @@ def calibrate_target_field(
     first = calibrate_camera(chosen, reject=reject, initial=start, **adjust)
     res = calibrate_camera(_without_eccentricity(chosen, first.model, target_field), reject=reject, initial=start,
                            **adjust)
-    return dataclasses.replace(res, n_images=n)
+    res = dataclasses.replace(res, n_images=n, n_found=len(views))
+    if res.failed_gates and refuse_poor:
+        raise CalibrationRefusedError(what, res.failed_gates, res)
+    return res
