@@ -111,3 +111,17 @@ def test_init_refuses_to_overwrite_and_a_missing_folder(drafted: Path, tmp_path:
     assert "nowhere: not a folder" in capsys.readouterr().err
     assert main(["init", str(drafted), "--stdout"]) == 0
     assert capsys.readouterr().out == (drafted / "trial.toml").read_text()
+
+
+def test_numbered_chunks_are_one_camera_whose_file_is_to_fill_in() -> None:
+    facts = {"width": 1440, "height": 1080, "codec": "h264", "frame_rate": 29.97, "field_rate": 59.94,
+             "field_order": "tff", "duration_s": 600.0}
+    recs = [init.Recording(Path(f"cam1/AVCHD/BDMV/STREAM/0000{k}.MTS"), "camera", facts) for k in range(3)]
+    recs.append(init.Recording(Path("video/cam2.mp4"), "camera", facts))
+    text, todo = init.draft_manifest(recs, folder_name="t")
+    doc = tomllib.loads(text)
+    assert [c["id"] for c in doc["camera"]] == ["cam2", "cam1"]
+    assert "file" not in doc["camera"][1] and "camera[1].file" in todo
+    assert ("# file = ...   # TO FILL IN: one recording in 3 chunks (00000.MTS, 00001.MTS, 00002.MTS): join them "
+            "in this order") in text
+    assert "# 1440x1080 h264, 29.97 frames/s (59.94 fields/s if interlaced), the file claims field order 'tff'" in text

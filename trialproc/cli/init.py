@@ -191,7 +191,7 @@ def _imu_block(k: int, imu_id: str, rec: Recording, todo: list[str], utc: dict[s
 
 def _approx_offsets(lines: list[str], ids: list[str], utc: dict[str, float]) -> list[str]:
     """An approximate offset for every IMU whose log, like the reference's, carries UTC."""
-    if ids[0] not in utc:
+    if not ids or ids[0] not in utc:
         return lines
     out = list(lines)
     for imu_id, off in utc.items():
@@ -203,16 +203,40 @@ def _approx_offsets(lines: list[str], ids: list[str], utc: dict[str, float]) -> 
     return out
 
 
+def _cameras(recs: list[Recording]) -> list[tuple[str, list[Recording]]]:
+    """Camera ids and their recordings: one file each, or the numbered chunks (``00000.MTS``, ...) of a folder."""
+    out: list[tuple[str, list[Recording]]] = []
+    chunks: dict[Path, list[Recording]] = {}
+    for r in recs:
+        if r.kind != "camera":
+            continue
+        if r.path.stem.isdigit():
+            chunks.setdefault(r.path.parent, []).append(r)
+        else:
+            out.append((r.path.stem, [r]))
+    for folder, parts in chunks.items():
+        # AVCHD keeps them in <camera>/.../STREAM: the first folder below the trial names the camera
+        out.append((folder.parts[0] if folder.parts else "cam", parts))
+    return out
+
+
+def _file_lines(k: int, parts: list[Recording], todo: list[str]) -> list[str]:
+    if len(parts) == 1:
+        return [f"file = {_toml(parts[0].path)}"]
+    todo.append(f"camera[{k}].file")
+    names = ", ".join(p.path.name for p in parts)
+    return [f"# file = ...   # TO FILL IN: one recording in {len(parts)} chunks ({names}): join them in this "
+            f"order into one file (docs/real-trial.md) and name it here"]
+
+
 def _camera_blocks(recs: list[Recording], todo: list[str]) -> tuple[list[str], dict[str, Path]]:
-    cams = [r for r in recs if r.kind == "camera"]
     calib = [r for r in recs if r.kind == "calibration"]
     lines: list[str] = []
     ids = []
-    for k, rec in enumerate(cams):
-        cam_id = rec.path.stem
+    for k, (cam_id, parts) in enumerate(_cameras(recs)):
         ids.append(cam_id)
-        f = rec.facts
-        lines += ["", "[[camera]]", f"id = {_toml(cam_id)}", f"file = {_toml(rec.path)}",
+        f = parts[0].facts
+        lines += ["", "[[camera]]", f"id = {_toml(cam_id)}", *_file_lines(k, parts, todo),
                   f"# {f['width']}x{f['height']} {f['codec']}, {f['frame_rate']} frames/s ({f['field_rate']} "
                   f"fields/s if interlaced), the file claims field order {f['field_order']!r}, {f['duration_s']} s",
                   'field_order = "auto"   # or "tff"/"bff" if the order the file claims is wrong']
@@ -248,7 +272,7 @@ def draft_manifest(recs: list[Recording], *, folder_name: str) -> tuple[str, lis
     body += cam_lines
     if ids:
         body += ["", "[sync]", f"reference = {_toml(ids[0])}   # its clock is the trial clock"]
-    if sum(r.kind == "camera" for r in recs) >= 2:
+    if len(_cameras(recs)) >= 2:
         body += ["", "[orientation]"] + _comment("reference_points", _MEASURE["reference_points"])
         todo.append("orientation.reference_points")
     if static:
