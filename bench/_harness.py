@@ -5,9 +5,11 @@ the same inputs), and :func:`alternate` runs them in turn, A B A B ..., after a
 warm-up, so that a change of the machine's load touches every case alike. Each
 run records wall time, CPU time and peak resident memory:
 
-- an in-process case is a function (:func:`call`): CPU is the process time of
-  this process, peak RSS the process' high-water mark (which only grows, so it is
-  read as "at most");
+- an in-process case is a function (:func:`call`; a ``setup`` function builds
+  its inputs anew before each run, outside the timing): CPU is the process time
+  of this process (all threads), peak RSS the process' high-water mark (which
+  only grows, so it is read as "at most"); :func:`pinned` keeps the process on
+  fewer cores for a case;
 - a whole-process case is a command (:func:`command`), or several commands run
   one after another or all at once (:func:`commands`): CPU is the children's user +
   system time and peak RSS the largest child's own high-water mark, both from
@@ -19,7 +21,8 @@ run records wall time, CPU time and peak resident memory:
 named reference, of minima and of medians) and writes the same numbers as JSON
 to ``bench/results/<name>.json`` together with the machine (cores, CPU model,
 memory), the load average before and after, and the rows the README's
-performance table is made from (``bench/readme_table.py``).
+performance table is made from (``bench/readme_table.py``). :func:`options`
+is the command line every benchmark shares (``--rounds``, ``--warmup``).
 """
 
 from __future__ import annotations
