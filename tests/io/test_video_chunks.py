@@ -84,3 +84,12 @@ def test_chunks_out_of_order_or_apart_are_refused(chunks: list[Path]) -> None:
     with pytest.raises(FormatError, match=r"the chunk starts 1\.960 s after the end of 00000\.MTS: not the next "
                                           r"part of one recording"):
         _fields([chunks[0], chunks[2]])
+
+
+def test_the_chunks_joined_byte_by_byte_read_as_the_list(chunks: list[Path], tmp_path: Path) -> None:
+    # docs/real-trial.md: until a camera's file takes a list, joining the chunks in order is the way
+    joined = tmp_path / "joined.MTS"
+    joined.write_bytes(b"".join(c.read_bytes() for c in chunks))
+    t, _ = _fields(joined)
+    t_list, _ = _fields(chunks)
+    np.testing.assert_allclose(t, t_list, atol=1e-9)
