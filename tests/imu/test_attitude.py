@@ -161,6 +161,8 @@ def test_a_log_without_orientation_gets_one_flagged_as_computed(rng: np.random.G
     assert np.sqrt(np.mean(_tilt_deg(orientation_from_stream(out), R) ** 2)) < 1.0
     bare = Stream.from_arrays(t, {"acc_x": acc[:, 0]}, {"acc_x": "m/s^2"}, frame="sensor:x", source="x")
     assert with_orientation(bare) is bare
+    empty = s.replace(data=s.data * np.nan)  # the columns, no value: left to the stage that needs an orientation
+    assert with_orientation(empty) is empty
 
 
 @pytest.mark.parametrize(("kwargs", "match"), [

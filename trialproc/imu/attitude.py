@@ -354,8 +354,8 @@ def with_orientation(stream: Stream, /, *, options: AttitudeOptions | None = Non
     -------
     Stream
         The same stream when it already has ``q_*`` (the log's own
-        quaternion) or has neither an orientation nor ``acc_*`` and
-        ``gyr_*``; otherwise with ``q_*`` added.
+        quaternion) or has neither an orientation nor two samples with
+        ``acc_*`` and ``gyr_*``; otherwise with ``q_*`` added.
         ``meta["orientation_source"]`` says where the orientation comes from
         (:data:`ORIENTATION_SOURCES`); an estimated one also has
         ``meta["attitude_filter"]`` (the method, ``tau_s`` and whether the
@@ -376,9 +376,11 @@ def with_orientation(stream: Stream, /, *, options: AttitudeOptions | None = Non
         meta["orientation_source"] = ORIENTATION_SOURCES[form]
     elif {"acc_x", "acc_y", "acc_z", "gyr_x", "gyr_y", "gyr_z"} <= cols:
         o = options or AttitudeOptions()
+        acc, gyr = _columns(stream, ("acc_x", "acc_y", "acc_z")), _columns(stream, ("gyr_x", "gyr_y", "gyr_z"))
+        if (np.isfinite(acc).all(axis=1) & np.isfinite(gyr).all(axis=1)).sum() < 2:
+            return stream  # nothing to estimate from: a stage that needs the orientation says so
         mag = _columns(stream, ("mag_x", "mag_y", "mag_z")) if {"mag_x", "mag_y", "mag_z"} <= cols else None
-        q = estimate_orientation(stream.t, _columns(stream, ("acc_x", "acc_y", "acc_z")),
-                                 _columns(stream, ("gyr_x", "gyr_y", "gyr_z")), mag, options=o)
+        q = estimate_orientation(stream.t, acc, gyr, mag, options=o)
         magnetic = o.use_mag and mag is not None and bool(np.isfinite(mag).all(axis=1).any())
         meta |= {"orientation_source": ORIENTATION_SOURCES["computed"], "global_frame": "ENU",
                  "attitude_filter": {"method": ATTITUDE_FILTER, "tau_s": o.tau_s, "bias_tau_s": o.bias_tau_s,
