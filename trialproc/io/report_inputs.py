@@ -11,6 +11,7 @@ from __future__ import annotations
 import hashlib
 import json
 import platform
+import re
 import sys
 from collections.abc import Mapping
 from pathlib import Path
@@ -41,7 +42,6 @@ def read_json_document(path: str | Path) -> Any:
 
 def _versions(version: str) -> dict[str, str]:
     """trialproc, Python, the platform and every package trialproc requires, by name."""
-    import re
     from importlib import metadata
 
     out = {"trialproc": version, "python": sys.version.split()[0], "platform": platform.platform(terse=True)}
