@@ -17,6 +17,12 @@ lens hierarchy, and stay only when the data ask for them:
    16 %) when the residuals are independent; the printed reason gives both
    the gain and ``|value| / sigma``.
 
+4. after the views standing out are dropped, a term chosen this way that one
+   view decides is held too, with the terms after it, and the camera adjusted
+   again (:func:`~.calibrate.calibrate_camera`): leaving that view out moves
+   the term by more than the ``stability`` gate's bound (3 sigma) and, without
+   that view, the term no longer lowers the AIC.
+
 A term the user fixes (``fix``) is never tried and stays at 0 (or at the
 initial camera's value). ``terms="free"`` adjusts every term, as OpenCV's
 flags 0 do. The rational model (k4-k6) is not available: the camera model

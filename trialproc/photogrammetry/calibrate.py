@@ -515,6 +515,39 @@ def _stability(adj: _Adjust, views: Sequence[TargetView], free: Sequence[str], v
     return shift, name, views[at].label if at >= 0 else ""
 
 
+#: terms held with a term one view decides (the hierarchy of :mod:`.calib_model`)
+_WITH = {"k1": ("k1", "k2", "k3"), "k2": ("k2", "k3"), "k3": ("k3",), "p1": ("p1", "p2"), "p2": ("p1", "p2")}
+
+
+def _settle(adj: _Adjust, views: Sequence[TargetView], lens: LensModel, fit: tuple[float, Any, Any, Array],
+            bound: float, chosen: bool) -> tuple[LensModel, tuple[float, Any, Any, Array], tuple[float, str, str]]:
+    """Leave-one-out stability; a distortion term chosen by the data that one view decides is held.
+
+    When leaving one view out moves a chosen term by more than ``bound`` sigmas and, without that view, the
+    term no longer lowers the AIC (:mod:`.calib_model`), the other views do not ask for it: it is held (with
+    the terms after it in the hierarchy), the camera adjusted again, and the check repeated. Terms the user
+    asked for stay; the ``stability`` gate judges them.
+    """
+    rms, K, dist, std = fit
+    while True:
+        values, sig = _params(K, dist, std)
+        loo = _stability(adj, views, lens.free, values, sig)
+        shift, name, lab = loo
+        if not (chosen and name in lens.free and shift > bound):
+            return lens, (rms, K, dist, std), loo
+        drop = set(_WITH[name]) & set(lens.free)
+        free = tuple(t for t in lens.free if t not in drop)
+        rest = [v for v in views if v.label != lab]
+        with_it, without = adj.fit(rest, lens.free)[0], adj.fit(rest, free)[0]
+        gain = 2 * sum(len(v.image_points) for v in rest) * np.log(max(without, 1e-12) ** 2 / max(with_it, 1e-12) ** 2)
+        if gain > 2.0 * len(drop):  # the other views ask for it as well: keep it, the gate judges
+            return lens, (rms, K, dist, std), loo
+        note = (f"; {'+'.join(t for t in DISTORTION_TERMS if t in drop)} then held: leaving view {lab} out moves "
+                f"{name} by {shift:.1f} sigma and its AIC gain falls to {gain:.2f} (one view decides it)")
+        lens = LensModel(free, tuple(t for t in DISTORTION_TERMS if t not in free), lens.reason + note, lens.steps)
+        rms, K, dist, std, _ = adj.fit(views, free)
+
+
 def _tilt(views: Sequence[TargetView]) -> float:
     return tilt_spread_deg(np.array([_board_normal(v) for v in views]))
 
@@ -557,8 +590,9 @@ def calibrate_camera(
         Starting intrinsics (OpenCV's ``CALIB_USE_INTRINSIC_GUESS``); required
         when the object points are not planar, optional for boards.
     terms : "auto", "free" or sequence of str
-        Distortion terms adjusted: chosen by the data (:mod:`.calib_model`),
-        all five (OpenCV's flags 0), or exactly those given.
+        Distortion terms adjusted: chosen by the data (:mod:`.calib_model`;
+        a chosen term that one view decides is held again), all five
+        (OpenCV's flags 0), or exactly those given.
     fix : sequence of str
         Terms held at 0 (or at ``initial``'s value) whatever ``terms`` says.
     model : {"standard", "rational"}
@@ -601,11 +635,14 @@ def calibrate_camera(
         used = [v for v, b in zip(vs, bad, strict=True) if not b]
         lens = adj.choose(used, terms, held)
         rms, K, dist, std, _ = adj.fit(used, lens.free)
-    values, sig = _params(K, dist, std)
+    b = bounds or GateBounds()
+    chosen = isinstance(terms, str) and terms == "auto"
+    lens, (rms, K, dist, std), loo = _settle(adj, used, lens, (rms, K, dist, std), b.max_loo_shift, chosen)
+    sig = _params(K, dist, std)[1]
     cam = CameraModel.from_opencv(K, dist, size, sigmas={k: v for k, v in sig.items() if v > 0})
     gates = check_gates(rms_px=rms, n_views=len(used), coverage=coverage_share(used, size, grid),
-                        tilt_deg=_tilt(used), loo=_stability(adj, used, lens.free, values, sig),
-                        clamped=[v.label for v in used if v.window_clamped], bounds=bounds or GateBounds())
+                        tilt_deg=_tilt(used), loo=loo, clamped=[v.label for v in used if v.window_clamped],
+                        bounds=b)
     return CalibrationResult(cam, rms, per, rejected, list(used), rms0, thr, coverage_map(used, size, grid=grid),
                              lens=lens, gates=gates)
 
