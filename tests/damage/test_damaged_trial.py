@@ -4,6 +4,7 @@ processes end to end, with its clocks, angles and model fit within 1.5 x the und
 from __future__ import annotations
 
 import json
+import re
 import shutil
 from pathlib import Path
 
@@ -14,6 +15,7 @@ from trialproc.cli import main
 from trialproc.io.streams import read_stream
 from trialproc.io.xbus import MID, frame_messages
 
+SAMPLE = Path(__file__).resolve().parents[2] / "sample_data" / "tiny-trial"
 #: how much worse the damaged trial may be, and the floors below which a difference is noise
 FACTOR = 1.5
 CLOCK_FLOOR_S = 0.0005
@@ -49,6 +51,49 @@ def _damage_binary(path: Path, rng: np.random.Generator) -> int:
             keep += raw[int(idx.offset[i]): int(ends[i])]
     path.write_bytes(bytes(keep))
     return len(drop)
+
+
+def _imu_errors(trial: Path) -> dict[str, float]:
+    """The person clock's RMS error, alpha's dynamic error (deg) and the model's misfit (100 - fit %)."""
+    out = trial / "out"
+    summary = json.loads((out / "summary.json").read_text())
+    est = json.loads((out / "sync.json").read_text())["clocks"]["person"]
+    truth = json.loads((trial / "truth" / "clocks.json").read_text())["clocks"]["person"]
+    times = np.linspace(1.0, 22.0, 10)
+    d = (times - truth["offset_s"]) / truth["rate"]
+    sway = read_stream(trial / "truth" / "sway.parquet")
+    alpha = read_stream(out / "streams" / "alpha_measured.parquet")
+    e = alpha.column("alpha") - np.interp(alpha.t, sway.t, sway.column("alpha"))
+    return {"clock_person": float(np.sqrt(np.mean((est["offset_s"] + est["rate"] * d - times) ** 2))),
+            "alpha": float(np.degrees(np.nanstd(e))),
+            "model_fit_gap": 100.0 - float(summary["posture"]["agreement"]["fit_percent"])}
+
+
+def _imu_only_copy(dst: Path) -> Path:
+    """The sample trial without its cameras (ship and person IMUs, the truth): the IMU half of the pipeline."""
+    shutil.copytree(SAMPLE, dst, ignore=shutil.ignore_patterns("out", "video", "calib", "static"))
+    text = (dst / "trial.toml").read_text()
+    keep = [b for b in re.split(r"(?m)^(?=\[)", text) if not b.startswith(("[[camera]]", "[orientation]", "[static]"))]
+    (dst / "trial.toml").write_text("".join(keep))
+    return dst
+
+
+@pytest.mark.slow  # some 60 s on an idle machine: two runs of the IMU stages, the model identified twice
+@pytest.mark.xfail(raises=AssertionError, strict=False,
+                   reason="measured: the person clock's error on the damaged logs is 14.5 ms against 6.2 ms "
+                          "undamaged (2.3 x): the IMU-to-IMU clock fit on gapped logs does not yet hold 1.5 x")
+def test_the_imu_half_of_a_trial_with_lost_samples_keeps_its_accuracy(tmp_path: Path) -> None:
+    good, bad = _imu_only_copy(tmp_path / "good"), _imu_only_copy(tmp_path / "bad")
+    rng = np.random.default_rng(17)
+    assert _damage_ascii(bad / "imu" / "ship_mtig_00500A1B.txt", rng) > 100
+    assert _damage_binary(bad / "imu" / "person_xbus.mtb", rng) > 100
+    assert main(["process", str(good), "--quiet"]) == 0
+    assert main(["process", str(bad), "--quiet"]) == 0
+    e_good, e_bad = _imu_errors(good), _imu_errors(bad)
+    floors = {"clock_person": CLOCK_FLOOR_S, "alpha": ANGLE_FLOOR_DEG, "model_fit_gap": 1.0}
+    for k, v in e_bad.items():
+        assert v <= FACTOR * e_good[k] + floors[k], (k, v, e_good[k])
+    assert json.loads((bad / "out" / "summary.json").read_text())["deck_motion"]["bridged_share"] > 0
 
 
 def _errors(trial: Path) -> dict[str, float]:
