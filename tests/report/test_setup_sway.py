@@ -225,3 +225,20 @@ def test_page_provenance_hashes_the_trials_inputs():
 def test_a_section_folded_or_open(full_report):
     doc = render_html(dataclasses.replace(full_report, sections=[Section("a"), Section("b", folded=True)]))
     assert '<section id="a"><details open>' in doc and '<section id="b"><details><summary>' in doc
+
+
+def test_bridged_video_and_triangulation_degrade_their_sections(full_inputs):
+    from trialproc.report import cameras, quality
+
+    summ = {**full_inputs.summary, "video_leds": {**full_inputs.summary["video_leds"], "bridged_share": 0.05},
+            "triangulate": {"bridged_share": 0.002}}
+    inp = dataclasses.replace(full_inputs, summary=summ, streams={})
+    dq = quality.build_quality_section(inp)
+    assert dq.paragraphs == ["5 % of the video_leds stage's output rests on bridged or missing input (warn above "
+                             "1 %)."]
+    clean = {"cam1": {"fields": 100, "led_fields": 90, "dropped_frames": 0, "damage": {"good": 100, "kinds": {}}}}
+    for share, status in ((0.0, "ok"), (0.05, "warn")):
+        alone = ReportInputs("v", {"video_leds": {"cameras": clean, "bridged_share": share}})
+        assert quality.build_quality_section(alone).status == status
+    orient = cameras.build_orientation_section(inp)
+    assert orient.status == "ok" and any("0.2 % of the triangulate stage's" in p for p in orient.paragraphs)

@@ -31,6 +31,7 @@ __all__ = [
     "ordered",
     "BRIDGED_WARN_SHARE",
     "bridged_check",
+    "bridged_checks",
 ]
 
 #: rad -> deg, for the page only (inside everything is SI)
@@ -173,3 +174,9 @@ def bridged_check(r: ReportInputs, stage: str) -> tuple[str, str] | None:
     status = "warn" if float(share) > BRIDGED_WARN_SHARE else "ok"
     return status, (f"{format_value(100 * float(share), 3)} % of the {stage} stage's output rests on bridged or "
                     f"missing input (warn above {format_value(100 * BRIDGED_WARN_SHARE)} %).")
+
+
+def bridged_checks(r: ReportInputs, stages: Iterable[str]) -> tuple[list[str], list[str]]:
+    """:func:`bridged_check` of each stage that states a ``bridged_share``: (verdicts, sentences)."""
+    found = [c for st in stages if (c := bridged_check(r, st)) is not None]
+    return [c[0] for c in found], [c[1] for c in found]

@@ -18,6 +18,7 @@ from ._common import (
     DEG,
     ReportInputs,
     bridged_check,
+    bridged_checks,
     camera_streams,
     format_value,
     grade,
@@ -163,7 +164,9 @@ def build_orientation_section(r: ReportInputs) -> Section | None:
         tables.append(_stability_table(stab))
     fig = _residual_figure(r, stab)
     status = "fail" if moved or so.get("any_camera_moved") else grade(pick("reprojection_rms_px"), 1.0, 2.0)
-    return Section("Camera orientation", paras, tables, [fig] if fig else [], status=status)
+    bridged, notes = bridged_checks(r, ("orientation", "triangulate"))
+    return Section("Camera orientation", [*paras, *notes], tables, [fig] if fig else [],
+                   status=worst_status([status, *bridged]))
 
 
 def _alpha_gamma_figure(r: ReportInputs) -> Figure | None:

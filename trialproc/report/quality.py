@@ -12,7 +12,16 @@ from typing import Any
 
 import numpy as np
 
-from ._common import ReportInputs, camera_ids, camera_streams, format_value, grade, ordered, worst_status
+from ._common import (
+    ReportInputs,
+    bridged_checks,
+    camera_ids,
+    camera_streams,
+    format_value,
+    grade,
+    ordered,
+    worst_status,
+)
 from .figures import Line, Panel, panels_svg
 from .html import Figure, Section, Table
 
@@ -147,7 +156,8 @@ def build_quality_section(r: ReportInputs) -> Section | None:
         statuses += st
     if (f := _led_figure(r, cams)) is not None:
         figs.append(f)
-    return Section("Data quality", [], tables, figs, status=worst_status(statuses))
+    bridged, paras = bridged_checks(r, ("ingest_imu", "video_leds"))
+    return Section("Data quality", paras, tables, figs, status=worst_status([*statuses, *bridged]))
 
 
 def _event_table(events: Sequence[Mapping[str, Any]]) -> Table:
