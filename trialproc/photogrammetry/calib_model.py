@@ -19,9 +19,10 @@ lens hierarchy, and stay only when the data ask for them:
 
 4. after the views standing out are dropped, a term chosen this way that one
    view decides is held too, with the terms after it, and the camera adjusted
-   again (:func:`~.calibrate.calibrate_camera`): leaving that view out moves
-   the term by more than the ``stability`` gate's bound (3 sigma) and, without
-   that view, the term no longer lowers the AIC.
+   again (:func:`~.calibrate.calibrate_camera`): when leaving a view out moves
+   a parameter by more than the ``stability`` gate's bound (3 sigma), the
+   chosen terms are tried from the top (k3, p1 + p2, k2, k1) and the first
+   that no longer lowers the AIC without that view is held.
 
 A term the user fixes (``fix``) is never tried and stays at 0 (or at the
 initial camera's value). ``terms="free"`` adjusts every term, as OpenCV's

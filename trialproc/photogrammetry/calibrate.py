@@ -523,29 +523,43 @@ def _settle(adj: _Adjust, views: Sequence[TargetView], lens: LensModel, fit: tup
             bound: float, chosen: bool) -> tuple[LensModel, tuple[float, Any, Any, Array], tuple[float, str, str]]:
     """Leave-one-out stability; a distortion term chosen by the data that one view decides is held.
 
-    When leaving one view out moves a chosen term by more than ``bound`` sigmas and, without that view, the
-    term no longer lowers the AIC (:mod:`.calib_model`), the other views do not ask for it: it is held (with
-    the terms after it in the hierarchy), the camera adjusted again, and the check repeated. Terms the user
-    asked for stay; the ``stability`` gate judges them.
+    When leaving one view out moves a parameter by more than ``bound`` sigmas, the chosen terms are tried from
+    the top of the hierarchy (k3, p1 + p2, k2, k1): the first that, without that view, no longer lowers the
+    AIC (:mod:`.calib_model`) is not asked for by the other views; it is held (with the terms after it), the
+    camera adjusted again, and the check repeated. Terms the user asked for stay; the ``stability`` gate
+    judges them.
     """
     rms, K, dist, std = fit
     while True:
         values, sig = _params(K, dist, std)
         loo = _stability(adj, views, lens.free, values, sig)
         shift, name, lab = loo
-        if not (chosen and name in lens.free and shift > bound):
+        if not chosen or shift <= bound:
             return lens, (rms, K, dist, std), loo
-        drop = set(_WITH[name]) & set(lens.free)
+        found = _unsupported(adj, [v for v in views if v.label != lab], lens.free)
+        if found is None:
+            return lens, (rms, K, dist, std), loo
+        drop, gain = found
         free = tuple(t for t in lens.free if t not in drop)
-        rest = [v for v in views if v.label != lab]
-        with_it, without = adj.fit(rest, lens.free)[0], adj.fit(rest, free)[0]
-        gain = 2 * sum(len(v.image_points) for v in rest) * np.log(max(without, 1e-12) ** 2 / max(with_it, 1e-12) ** 2)
-        if gain > 2.0 * len(drop):  # the other views ask for it as well: keep it, the gate judges
-            return lens, (rms, K, dist, std), loo
-        note = (f"; {'+'.join(t for t in DISTORTION_TERMS if t in drop)} then held: leaving view {lab} out moves "
-                f"{name} by {shift:.1f} sigma and its AIC gain falls to {gain:.2f} (one view decides it)")
+        note = (f"; {'+'.join(drop)} then held: leaving view {lab} out moves {name} by {shift:.1f} sigma and "
+                f"without it {'+'.join(drop)} lowers the AIC by {gain:.2f} only (one view decides it)")
         lens = LensModel(free, tuple(t for t in DISTORTION_TERMS if t not in free), lens.reason + note, lens.steps)
         rms, K, dist, std, _ = adj.fit(views, free)
+
+
+def _unsupported(adj: _Adjust, rest: Sequence[TargetView], free: Sequence[str]) -> tuple[tuple[str, ...], float] | None:
+    """The highest adjusted term (with those after it) that the views ``rest`` do not ask for, and its AIC gain."""
+    with_all = adj.fit(rest, free)[0]
+    n = 2 * sum(len(v.image_points) for v in rest)
+    for head in ("k3", "p1", "k2", "k1"):
+        if head not in free:
+            continue
+        drop = tuple(t for t in DISTORTION_TERMS if t in _WITH[head] and t in free)
+        without = adj.fit(rest, [t for t in free if t not in drop])[0]
+        gain = float(n * np.log(max(without, 1e-12) ** 2 / max(with_all, 1e-12) ** 2))
+        if gain <= 2.0 * len(drop):
+            return drop, gain
+    return None
 
 
 def _tilt(views: Sequence[TargetView]) -> float:

@@ -1,0 +1,57 @@
+"""The distortion terms chosen by the data: synthetic board views of a known camera."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from trialproc.photogrammetry.calib_detect import board_points
+from trialproc.photogrammetry.calibrate import TargetView, calibrate_camera
+from trialproc.photogrammetry.camera import CameraModel, CameraPose, project
+
+TRUTH = CameraModel(640, 480, 530.0, 530.0, 320.0, 240.0, k1=-0.25, k2=0.08)  # no k3, no decentring
+OBJ = board_points(6, 9, 0.03)
+UP = (0.0, -1.0, 0.0)
+
+
+def _views(rng: np.random.Generator, *, odd: bool) -> list[TargetView]:
+    """12 views of a 9 x 6 board 0.35-0.5 m away; ``odd`` adds a close one whose outer corners alone are pushed
+    outwards by 0.5 r^6 (a k3-like error of that view only)."""
+    centre = OBJ.mean(axis=0)
+    out = []
+    for i in range(12):
+        a, e = np.radians(rng.uniform(-30, 30, 2))
+        shift = np.r_[rng.uniform(-0.06, 0.06, 2), 0.0]
+        eye = centre + shift + rng.uniform(0.35, 0.5) * np.array([np.sin(a) * np.cos(e), np.sin(e),
+                                                                   -np.cos(a) * np.cos(e)])
+        uv = project(OBJ, TRUTH, CameraPose.look_at(eye, centre + shift, up_ship=UP))
+        out.append(TargetView(f"v{i}", uv + rng.normal(scale=0.1, size=uv.shape), OBJ, 100.0, TRUTH.size))
+    if odd:
+        uv = project(OBJ, TRUTH, CameraPose.look_at(centre + [0.0, 0.0, -0.2], centre, up_ship=UP))
+        r = np.linalg.norm((uv - [320.0, 240.0]) / 530.0, axis=1)
+        uv = uv + (uv - [320.0, 240.0]) * (0.5 * r**6)[:, None] + rng.normal(scale=0.1, size=uv.shape)
+        out.append(TargetView("odd", uv, OBJ, 100.0, TRUTH.size))
+    return out
+
+
+def test_terms_the_views_ask_for() -> None:
+    res = calibrate_camera(_views(np.random.default_rng(3), odd=False))
+    assert res.lens is not None and {"k1", "k2"} <= set(res.lens.free) and "k3" not in res.lens.free
+    # the truth has no decentring either, but a pair of null terms passes AIC's 4 in 13.5 % of sets: here at
+    # 2.5 sigma it does (the reason says so)
+    assert [s["kept"] for s in res.lens.steps] == [True, True, True, False]
+    assert res.lens.reason.startswith("terms chosen by AIC: k1 kept (AIC gain ")
+    assert abs(res.model.k1 - TRUTH.k1) < 3 * res.model.sigmas["k1"] and "k3" not in res.model.sigmas
+    free = calibrate_camera(_views(np.random.default_rng(3), odd=False), terms="free")
+    assert free.lens is not None and free.lens.free == ("k1", "k2", "p1", "p2", "k3")
+    fixed = calibrate_camera(_views(np.random.default_rng(3), odd=False), terms="free", fix=["k3", "p1"])
+    assert fixed.lens is not None and fixed.lens.free == ("k1", "k2") and fixed.model.k3 == 0.0
+
+
+def test_a_term_one_view_decides_is_held_and_the_view_named() -> None:
+    res = calibrate_camera(_views(np.random.default_rng(3), odd=True), reject=False)
+    assert res.lens is not None and res.lens.steps[-1] == {**res.lens.steps[-1], "term": "k3", "kept": True}
+    assert "k3" not in res.lens.free  # by AIC k3 was kept (9 sigma), but only the odd view asks for it
+    assert "k3 then held: leaving view odd out moves " in res.lens.reason and "(one view decides it)" in res.lens.reason
+    assert any(x.startswith("stability: leaving view odd out moves ") for x in res.failed_gates)
+    kept = calibrate_camera(_views(np.random.default_rng(3), odd=True), reject=False, terms="free")
+    assert kept.lens is not None and "k3" in kept.lens.free  # terms asked for stay; the gate judges them
