@@ -81,10 +81,7 @@ READERS: list[tuple[str, Callable[[Path], Any]]] = [
     ("calibration", _calibration), ("manifest", _manifest), ("video", _video),
 ]
 #: readers with a known bug this test found, in code kept elsewhere: (format, reader name) -> (exception, what)
-KNOWN: dict[tuple[str, str], tuple[type[BaseException], str]] = {
-    ("calibration", "_calibration"): (UnicodeDecodeError, "read_calibration: a non-UTF-8 byte escapes as "
-                                                          "UnicodeDecodeError instead of a FormatError"),
-}
+KNOWN: dict[tuple[str, str], tuple[type[BaseException], str]] = {}
 
 
 def _cases() -> list[Any]:

@@ -94,6 +94,9 @@ def test_bad_files(tmp_path: Path) -> None:
     p.write_text('[camera]\nid = "cam-a"\ndate = 2010-01-01\nwidth = 1920\nheight = 1080\n[intrinsics]\nfx = 1.0\n')
     with pytest.raises(FormatError, match="missing key intrinsics.fy"):
         read_calibration(p)
+    p.write_bytes(b'[camera]\nid = "cam-\xe9"\n')  # one Latin-1 byte
+    with pytest.raises(FormatError, match=r"2010-01-01.toml at line 2: not UTF-8 text \(byte 0xe9 at offset 19\)"):
+        read_calibration(p)
     with pytest.raises(MissingInputError, match="no such file"):
         read_calibration(tmp_path / "nope.toml")
     assert dump_toml({"a": {"b c": [1, 2.5, "x"]}}) == '\n[a]\n"b c" = [1, 2.5, "x"]\n'

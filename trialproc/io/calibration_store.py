@@ -176,6 +176,10 @@ def read_calibration(path: str | Path) -> CalibrationEntry:
         raise MissingInputError(p)
     try:
         doc = tomllib.loads(p.read_text(encoding="utf-8"))
+    except UnicodeDecodeError as err:
+        line = p.read_bytes()[: err.start].count(b"\n") + 1
+        raise FormatError(p, line, f"not UTF-8 text (byte 0x{err.object[err.start]:02x} at offset {err.start})",
+                          "save the file as UTF-8 or rewrite it with `trialproc calibrate`", unit="line") from err
     except tomllib.TOMLDecodeError as err:
         mline = re.search(r"line (\d+)", str(err))
         raise FormatError(p, int(mline.group(1)) if mline else None, f"not valid TOML: {err}",
