@@ -104,3 +104,14 @@ def test_model_and_mii_settings_reach_their_stages(process):
     assert "mu 0.7, b/h 0.25, d/h 0.17" in notes0 and "mu 0.5, b/h 0.2, d/h 0.15" in notes1
     crit = {c["quantity"] for c in _summary(base)["mii"]["criteria"]}
     assert {"roll", "pitch", "vertical_acc", "lateral_acc"} <= crit
+
+
+def test_a_band_above_nyquist_names_the_manifest_key(tmp_path, imu_only_trial_writer, capsys):
+    trial = tmp_path / "trial"
+    pipe = imu_only_trial_writer(trial, stages=("ingest_imu", "deck_motion"),
+                                 extra='[processing]\nband_hz = [0.083, 60.0]\n')
+    assert main(["process", str(trial), "--pipeline", str(pipe), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "trial.toml:" in err and ": processing.band_hz: expected an upper edge" in err  # with its line
+    assert "below the ship log's Nyquist frequency 50 Hz (it is sampled at 100 Hz)" in err
+    assert "high_hz" not in err

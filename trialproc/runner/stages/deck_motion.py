@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 from ...types import Stream
@@ -23,6 +24,7 @@ def deck_motion_stage(ctx: StageContext) -> StageOutput:
     ref = m.imu(m.sync.reference)
     pr = m.processing
     ship = read_stream(ctx.file("ingest_imu", f"imu_{ref.id}"))
+    _check_band(ship, pr.band_hz, m.path)
     # ingest_imu wrote [[imu]].global_frame into the stream, unless its orientation is estimated (then ENU)
     rec = deck_motion_record(
         ship, position_sensor_m=ref.position_m, R_ship_from_sensor=ref.R_ship_from_sensor, global_frame="auto",
@@ -37,6 +39,23 @@ def deck_motion_stage(ctx: StageContext) -> StageOutput:
     summary |= {f"ship_at_{name}": rms for name, rms in rec.rms().items()}
     out.summary = summary | {"rms_units": _RMS_UNITS, "bridged_share": rec.bridged_share()}
     return out
+
+
+def _check_band(ship: Stream, band_hz: tuple[float, float] | None, manifest_path: Path) -> None:
+    """Refuse a band whose upper edge is at or above the ship log's Nyquist frequency, naming the key."""
+    import numpy as np
+
+    from ...errors import ManifestError
+    from ...manifest import key_line
+
+    if band_hz is None or len(ship) < 2:
+        return
+    fs = 1.0 / float(np.median(np.diff(ship.t)))
+    if band_hz[1] >= fs / 2:
+        key = "processing.band_hz"
+        raise ManifestError(key, f"an upper edge below the ship log's Nyquist frequency {fs / 2:g} Hz (it is "
+                                 f"sampled at {fs:g} Hz)", list(band_hz), manifest_path,
+                            key_line(manifest_path.read_text(encoding="utf-8"), key))
 
 
 def _check_filtered(sensor: Stream, ship: Stream, band_hz: tuple[float, float] | None) -> None:
