@@ -197,6 +197,15 @@ def test_cli_calibrate_writes_into_the_user_library_by_default(tmp_path: Path, s
     assert find_calibration([tmp_path / "trial" / "calibration", user], "cam-u", "2010-07-01").rms_px == rep["rms_px"]
 
 
+def test_cli_calibrate_on_an_empty_folder_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    (tmp_path / "media").mkdir()
+    (tmp_path / "media" / "notes.txt").write_text("no pictures here\n")
+    assert main(["calibrate", "cam-x", str(tmp_path / "media"), "--library", str(tmp_path / "lib")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: MEDIA: the folder {str(tmp_path / 'media')!r} holds no image or video (endings ")
+    assert err.count("\n") == 1 and not (tmp_path / "lib").exists()
+
+
 def test_cli_calibrate(tmp_path: Path, shared_data: Path, capsys: pytest.CaptureFixture[str]) -> None:
     imgs = sorted(str(p) for p in (shared_data / "opencv-chessboard").glob("left*.jpg"))
     folder = tmp_path / "media"

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import FormatError, MissingInputError
+from ..errors import FormatError, InputError, MissingInputError
 
 __all__ = ["iter_media_frames", "VIDEO_EXTENSIONS", "IMAGE_EXTENSIONS"]
 
@@ -30,7 +30,11 @@ def iter_media_frames(paths: Sequence[str | Path], *, every: int = 1, key: str =
     expanded: list[Path] = []
     for p in map(Path, paths):
         if p.is_dir():
-            expanded.extend(sorted(f for f in p.iterdir() if f.suffix.lower() in VIDEO_EXTENSIONS | IMAGE_EXTENSIONS))
+            found = sorted(f for f in p.iterdir() if f.suffix.lower() in VIDEO_EXTENSIONS | IMAGE_EXTENSIONS)
+            if not found:
+                raise InputError(f"{key}: the folder {str(p)!r} holds no image or video (endings "
+                                 f"{', '.join(sorted(IMAGE_EXTENSIONS | VIDEO_EXTENSIONS))})")
+            expanded.extend(found)
         else:
             expanded.append(p)
     for p in expanded:
