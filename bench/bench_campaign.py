@@ -100,13 +100,18 @@ def main() -> None:
                              silence_logs=40)
             clusters.append(c)
             modes[f"Dask LocalCluster x{w}"] = {"mode": "dask", "scheduler": c.scheduler_address}
-    same = {}
+    same: dict[str, bool] = {}
+    differ: dict[str, list[str]] = {}
     ref: dict[str, str] = {}
     for label, kw in modes.items():  # the warm-up, and the check that every mode writes the same outputs
         run(root, kw)
         ref = ref or fingerprint(root)
         now = fingerprint(root)
-        same[label] = not sorted(k for k in set(now) | set(ref) if now.get(k) != ref.get(k))
+        diff = sorted(k for k in set(now) | set(ref) if now.get(k) != ref.get(k))
+        same[label] = not diff
+        if diff:
+            print(f"{label}: outputs differ from the serial run's: {diff[:5]}", file=sys.stderr)
+            differ[label] = diff[:20]
     cases = [h.call(label, lambda kw=kw: run(root, kw)) for label, kw in modes.items()]
     kind = "with three 320x240 cameras" if a.cameras else "IMU-only"
     rep = h.Report("bench_campaign", f"campaign of {a.trials} synthetic {a.duration:g} s trials ({kind}), every "
@@ -115,6 +120,7 @@ def main() -> None:
     for c in clusters:
         c.close()
     rep.extra["same outputs as the serial run"] = same
+    rep.extra["files that differ"] = differ
     serial = "serial (this process)"
     others = [k for k in modes if k != serial]
     rep.row(f"campaign of {a.trials} {kind} {a.duration:g} s trials, every stage",
