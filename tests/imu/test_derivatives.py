@@ -20,6 +20,17 @@ def test_spectral_derivative_exact_for_periodic_signal():
     np.testing.assert_allclose(differentiate_spectral(x, fs_hz=FS), dx, atol=1e-10)
 
 
+def test_spectral_band_keeps_low_below_f_up_to_high_as_idealfilter():
+    t = np.arange(2000) / FS  # 0.05 Hz bins: both edges of (0.1, 2.0) Hz are bins
+    x = np.sin(2 * np.pi * 0.1 * t) + np.sin(2 * np.pi * 2.0 * t)  # a tone on each edge
+    d = differentiate_spectral(x, fs_hz=FS, band_hz=(0.1, 2.0))
+    np.testing.assert_allclose(d, 2 * np.pi * 2.0 * np.cos(2 * np.pi * 2.0 * t), atol=1e-9)  # 0.1 Hz dropped
+    rng = np.random.default_rng(5)
+    y = rng.normal(size=2000)
+    np.testing.assert_allclose(differentiate_spectral(ideal_filter(y, fs_hz=FS, low_hz=0.1, high_hz=2.0), fs_hz=FS),
+                               differentiate_spectral(y, fs_hz=FS, band_hz=(0.1, 2.0)), atol=1e-10)
+
+
 def test_spectral_derivative_commutes_with_ideal_filter():
     rng = np.random.default_rng(3)
     x = rng.normal(size=4096)

@@ -76,8 +76,9 @@ def differentiate_spectral(x: Any, *, fs_hz: float, band_hz: tuple[float, float]
     fs_hz : float
         Sampling rate, Hz.
     band_hz : (float, float), optional
-        Keep only bins with ``low <= |f| <= high`` (an ideal band-pass of the
-        derivative, same bins as :func:`trialproc.filters.ideal_filter`).
+        Keep only bins with ``low < |f| <= high`` (an ideal band-pass of the
+        derivative, the same bins as :func:`trialproc.filters.ideal_filter` and
+        MATLAB's ``idealfilter``).
 
     Returns
     -------
@@ -93,7 +94,7 @@ def differentiate_spectral(x: Any, *, fs_hz: float, band_hz: tuple[float, float]
     if band_hz is not None:
         lo, hi = band_hz
         tol = 1e-9 * fs_hz
-        gain[(f < lo - tol) | (f > hi + tol)] = 0.0
+        gain[~((f > lo + tol) & (f <= hi + tol))] = 0.0
     shape = (-1,) + (1,) * (a.ndim - 1)
     X = np.fft.rfft(a, axis=0) * gain.reshape(shape)
     result: Array = np.fft.irfft(X, n=n, axis=0)
