@@ -143,8 +143,9 @@ def test_trial_mcap_holds_every_stream_of_the_run(processed):
         reader = make_reader(fh)
         summ = reader.get_summary()
         counts = {summ.channels[k].topic: v for k, v in summ.statistics.channel_message_counts.items()}
-        for name, s in streams.items():
-            assert counts[f"/streams/{name}"] == len(s), name
+        for name, s in streams.items():  # a stream on a clock of its own is under /device_clock/
+            topic = f"/streams/{name}" if f"/streams/{name}" in counts else f"/device_clock/{name}"
+            assert counts[topic] == len(s), name
         assert any(t.startswith("/camera/") and t.endswith("/calibration") for t in counts)
         assert "/tf" in counts and any(t.startswith("/points/") for t in counts)
         sim = streams["simulation"]
