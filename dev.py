@@ -111,7 +111,7 @@ BENCH_ALL: tuple[tuple[str, ...], ...] = (
     ("static_capture", "--rounds", "3"),
     ("report", "--rounds", "3"),
     ("sync_accuracy", "--seeds", "3", "5", "7", "11", "13", "17"),
-    ("bench_campaign", "--rounds", "3", "--trials", "4", "--duration", "20"),
+    ("bench_campaign", "--rounds", "3", "--trials", "2", "--duration", "20"),
     ("bench_video", "--rounds", "3", "--durations", "30", "90"),
     ("bench_end_to_end", "--rounds", "3", "--duration", "30"),
 )
