@@ -42,16 +42,12 @@ NOT_RUN = {
     "trialproc process trial-2010-06-12a": "the same",
 }
 #: documented sub-commands not run here, with why
-NOT_RUN_COMMANDS = {
-    "init": "makes a trial folder from the reader's own recordings (docs/real-trial.md)",
-    "calibrate": "needs a calibration recording that passes the quality gates (8 views and more); the sample "
-                 "trial's 5-view chessboard clips are refused as they should be (tests/photogrammetry run it)",
-}
+NOT_RUN_COMMANDS: dict[str, str] = {}
 #: placeholders -> what stands for them (names of the ``inputs`` fixture, or literal values)
 VALUES = {
     "KG": "77.3", "M": "1.754", "P": "6.0", "N": "1", "HZ": "100", "ID": "00500A1B", "HS": "1.0", "TP": "6.0",
     "HS_M": "1.0", "TP_S": "6.0", "X": "0", "Y": "0", "Z": "0", "DEG": "1", "STAGE": "deck_motion",
-    "YYYY-MM-DD": "2010-06-12", "LABEL": "doc", "CAMERA_ID": "cam1", "ADDRESS": "local", "TERM": "k3", "W": "11",
+    "YYYY-MM-DD": "2010-06-12", "LABEL": "doc", "CAMERA_ID": "cam1", "ADDRESS": "local", "TERM": "k3", "W": "5",
 }
 #: values for documented options given without one (a table's short synopsis), where the option has no default
 OPTION_VALUES = {"--rows": "6", "--cols": "9", "--square-m": "0.025", "--library": "DIR", "--out": "FILE",
@@ -209,7 +205,7 @@ def _motion_csv(path: Path) -> Path:
 
 
 @pytest.fixture(scope="module")
-def inputs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+def inputs(tmp_path_factory: pytest.TempPathFactory, shared_data: Path) -> dict[str, Path]:
     """Small real inputs for the placeholders, made once for this module."""
     import importlib.util
 
@@ -248,6 +244,15 @@ def inputs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
         per_unit[f"markers_{unit}"] = write_markers_csv(base / f"markers_{unit}.csv", frames, markers * scale)
     case = base / "case.toml"
     case.write_text('[subject]\nmass_kg = 77.3\nheight_m = 1.754\n[input]\nkind = "step"\nphi_deg = 1.0\n')
+    # calibrate's media: OpenCV's chessboard photographs (they pass every quality gate), and a library holding an
+    # entry of the camera for `calibrate --check`
+    boards = base / "chessboard"
+    boards.mkdir()
+    for p in sorted((shared_data / "opencv-chessboard").glob("left*.jpg")):
+        shutil.copy2(p, boards / p.name)
+    library = base / "library"
+    assert main(["calibrate", "cam1", str(boards), "--library", str(library), "--date", "2010-06-01", "--rows", "6",
+                 "--cols", "9", "--square-m", "0.025", "--quiet"]) == 0
     # the sample trial's files are copied: a documented command never gets a path inside the repository to write
     copies = base / "copies"
     copies.mkdir()
@@ -257,7 +262,8 @@ def inputs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
             "imu/ship.mtb": copies / "person_xbus.mtb", "MOTION.csv": _motion_csv(base / "motion.csv"),
             "deck.parquet": deck, "deck.csv": base / "deck.csv", "SPECTRA.csv": spectra, "case.toml": case,
             "MARKERS": ROOT / "tests" / "biomech" / "data" / "peer_c3d_float.c3d",
-            "MEDIA...": copies / "cam1_chessboard.avi", "NAME": pipeline, "base": base, **per_unit}
+            "MEDIA...": copies / "cam1_chessboard.avi", "NAME": pipeline, "base": base,
+            "boards": boards, "library": library, **per_unit}
 
 
 #: what a placeholder stands for after a given option, where it differs from the placeholder's own input
@@ -268,10 +274,18 @@ def _fill(words: list[str], inputs: dict[str, Path], tmp: Path, sample_trial: Pa
     out: list[str] = []
     for w in words:
         w = AFTER.get((out[-1], w), w) if out else w
-        if out and out[-1] in ("--out", "--library"):  # whatever the placeholder, a new path in this test's folder
+        if out[-1:] == ["--library"] and "--check" in words:  # the library holding the entry to check
+            out.append(str(inputs["library"]))
+        elif out and out[-1] in ("--out", "--library"):  # whatever the placeholder, a new path in this test's folder
             out.append(str(tmp / ("out.parquet" if w == "result.parquet" else f"out_{len(out)}")))
         elif w in ("sample_data/tiny-trial", "TRIAL_DIR", "TRIAL") and sample_trial is not None:
             out.append(str(sample_trial))
+        elif w == "TRIAL_DIR" and words[:1] == ["init"]:  # a folder of recordings without its trial.toml
+            shutil.copytree(inputs[w], tmp / "trial", ignore=shutil.ignore_patterns("out"))
+            (tmp / "trial" / "trial.toml").unlink()
+            out.append(str(tmp / "trial"))
+        elif w == "MEDIA..." and words[:1] == ["calibrate"]:
+            out.append(str(inputs["boards"]))
         elif w in ("TRIAL_DIR", "TRIAL"):  # a copy of the processed trial each: runs do not see each other's
             shutil.copytree(inputs[w], tmp / "trial")
             out.append(str(tmp / "trial"))
@@ -340,7 +354,7 @@ def _all_runs() -> list[tuple[str, list[str]]]:
         if d.text in NOT_RUN:
             continue
         for r in runs(d.text):
-            if r[:1] and r[0] in NOT_RUN_COMMANDS or "--check" in r[:2]:
+            if r[:1] and r[0] in NOT_RUN_COMMANDS:
                 continue
             done = _complete(r)
             if done is not None and done not in (x for _, x in out):
@@ -385,7 +399,9 @@ def sample_trial(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.mark.parametrize("words", [_param(w, r) for w, r in _RUNS])
 def test_documented_command_runs(words: list[str], inputs: dict[str, Path], tmp_path: Path,
-                                 request: pytest.FixtureRequest) -> None:
+                                 request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> None:
+    # the user's calibration library is this test's own (calibrate writes there without --library)
+    monkeypatch.setenv("TRIALPROC_CALIBRATION", str(inputs["library"]))
     full = request.getfixturevalue("sample_trial") if "sample_trial" in _needs(words) else None
     argv = _fill(words, inputs, tmp_path, full)
     if argv[:1] == ["synth"]:  # a small trial (the defaults write a minute of 1920x1080 video)
