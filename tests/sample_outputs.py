@@ -13,7 +13,8 @@ of ``report.html`` (title, section titles with their badges, figure and table
 counts).
 
 Every value is compared exactly unless ``TOLERANCES`` names it; a difference
-that is a deliberate, reviewed change goes into ``ACCEPTED`` (or a topic file in ``data/sample_outputs/accepted/``) with its reason.
+that is a deliberate, reviewed change goes into ``ACCEPTED`` (or a topic file in
+``data/sample_outputs/accepted/``) with its reason.
 How the tolerances were measured: the reference code processed the sample
 trial six more times on a 2-core machine: twice serially, once with
 ``--jobs 2``, once with ``OPENBLAS_NUM_THREADS=4``, and twice with one

@@ -197,7 +197,7 @@ def test_nan_payload_is_not_a_difference_but_a_new_nan_is(ref_dir: Path, tmp_pat
 def test_json_numbers_strings_and_keys_are_compared(ref_dir: Path, tmp_path: Path) -> None:
     act = _out_dir(tmp_path / "act", summary={"deck": {"rms": 0.25000000000000006, "filter": "butter", "extra": 1},
                                               "report": {"bytes": 5}, "_run": {"trial": "x", "stages": {}}})
-    assert _diff(ref_dir, act) == [
+    assert _diff(ref_dir, act, accepted={}) == [
         "summary.json: deck.rms: 0.25000000000000006, reference 0.25 (d 5.55e-17)",
         "summary.json: deck.n: missing (reference 100)",
         'summary.json: deck.filter: "butter", reference "ideal"',
@@ -209,7 +209,7 @@ def test_json_numbers_strings_and_keys_are_compared(ref_dir: Path, tmp_path: Pat
 def test_a_missing_or_new_file_is_a_difference(ref_dir: Path, tmp_path: Path) -> None:
     act = _out_dir(tmp_path / "act")
     (act / "streams" / "deck.parquet").rename(act / "streams" / "deck2.parquet")
-    assert _diff(ref_dir, act) == ["files: missing streams/deck.parquet", "files: unexpected streams/deck2.parquet"]
+    assert _diff(ref_dir, act, accepted={}) == ["files: missing streams/deck.parquet", "files: unexpected streams/deck2.parquet"]
     assert _diff(ref_dir, act, accepted={"files:streams/deck*.parquet": "renamed in a test"}) == []
 
 
@@ -243,7 +243,7 @@ def test_report_structure_is_compared(ref_dir: Path, tmp_path: Path) -> None:
     page = "<title>r</title><h2>Sync<span class='badge'>ok</span></h2><figure><svg></svg></figure>"
     (ref_dir / "report.html").write_text(page)
     (act / "report.html").write_text(page.replace("ok", "warn") + "<!-- a comment is not structure -->")
-    assert _diff(ref_dir, act) == ['report.html: sections.0: "h2 Sync warn", reference "h2 Sync ok"']
+    assert _diff(ref_dir, act, accepted={}) == ['report.html: sections.0: "h2 Sync warn", reference "h2 Sync ok"']
 
 
 def test_the_command_line_records_and_compares(ref_dir: Path, tmp_path: Path,
