@@ -209,7 +209,8 @@ def test_json_numbers_strings_and_keys_are_compared(ref_dir: Path, tmp_path: Pat
 def test_a_missing_or_new_file_is_a_difference(ref_dir: Path, tmp_path: Path) -> None:
     act = _out_dir(tmp_path / "act")
     (act / "streams" / "deck.parquet").rename(act / "streams" / "deck2.parquet")
-    assert _diff(ref_dir, act, accepted={}) == ["files: missing streams/deck.parquet", "files: unexpected streams/deck2.parquet"]
+    assert _diff(ref_dir, act, accepted={}) == ["files: missing streams/deck.parquet",
+                                                "files: unexpected streams/deck2.parquet"]
     assert _diff(ref_dir, act, accepted={"files:streams/deck*.parquet": "renamed in a test"}) == []
 
 
