@@ -66,6 +66,13 @@ def test_each_builder_leaves_its_section_out_without_data():
     assert [s.title for s in rep.sections] == ["Trial summary"] and rep.sections[0].status == "info"
 
 
+def test_building_the_report_reports_progress_per_section():
+    calls: list[tuple[int, int, str]] = []
+    build_report(ReportInputs("t0", {}), progress=lambda d, n, label: calls.append((d, n, label)))
+    n = len(SECTION_BUILDERS)
+    assert calls == [(i, n, "report sections") for i in range(1, n)] + [(n, n, "report sections")]
+
+
 def test_imu_only_trial_has_quality_and_ship_but_no_camera_sections(full_inputs):
     keep = {"ingest_imu", "deck_motion", "_run"}
     streams = {k: v for k, v in full_inputs.streams.items() if k.startswith(("imu_", "ship_"))

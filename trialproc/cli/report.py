@@ -39,6 +39,9 @@ def run(args: argparse.Namespace) -> int:
         if not args.allow_mixed:
             raise InputError(f"{check.message} (or build it anyway with 'trialproc report --allow-mixed')")
         print(f"warning: {check.message}; the report may mix runs", file=sys.stderr)
-    path = write_report(m, report_summary(summary))
+    from ..progress import ProgressBar
+
+    bar = ProgressBar(enabled=not args.quiet and sys.stderr.isatty())
+    path = write_report(m, report_summary(summary), bar)
     print(f"report: {path}")
     return 0

@@ -12,6 +12,8 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from typing import Any
 
+from ..progress import ProgressFn
+from ..progress import report as report_progress
 from ._common import DEG, ReportInputs, format_value, grade, worst_status
 from .cameras import MTX_DYNAMIC_ACCURACY_RAD, build_imu_video_section, build_orientation_section
 from .html import Cell, Link, ReportData, Section, Table, render_html
@@ -205,13 +207,15 @@ SECTION_BUILDERS: tuple[Callable[[ReportInputs], Section | None], ...] = (
 )
 
 
-def build_report(r: ReportInputs) -> ReportData:
+def build_report(r: ReportInputs, progress: ProgressFn | None = None) -> ReportData:
     """The validation report of one trial.
 
     Parameters
     ----------
     r : ReportInputs
         What ``out/`` holds, already loaded.
+    progress : callable, optional
+        ``progress(done, total, "report sections")`` after each section is built.
 
     Returns
     -------
@@ -220,13 +224,19 @@ def build_report(r: ReportInputs) -> ReportData:
         first, is built last: its verdict is the worst of the others); render with
         :func:`trialproc.report.html.render_html`.
     """
-    others = [s for b in SECTION_BUILDERS[1:] if (s := b(r)) is not None]
+    others: list[Section] = []
+    n = len(SECTION_BUILDERS)
+    for i, builder in enumerate(SECTION_BUILDERS[1:], start=1):
+        if (sec := builder(r)) is not None:
+            others.append(sec)
+        report_progress(progress, i, n, "report sections")
     sections = [build_summary_section(r, others), *others]
+    report_progress(progress, n, n, "report sections")
     return ReportData(f"trialproc validation report: {r.trial_id}", "sea-trial motion, synchronisation, "
                       "orientation and the postural model against the measured crew member", sections,
                       f"trialproc {r.version}")
 
 
-def render_report(r: ReportInputs) -> str:
+def render_report(r: ReportInputs, progress: ProgressFn | None = None) -> str:
     """The self-contained HTML page of :func:`build_report` (:func:`trialproc.report.html.render_html`)."""
-    return render_html(build_report(r))
+    return render_html(build_report(r, progress))

@@ -11,20 +11,22 @@ from pathlib import Path
 from typing import Any
 
 from ...manifest import Manifest
+from ...progress import ProgressFn
 from ..stage import Stage, StageContext, StageOutput
 
 __all__ = ["report_stage", "write_report", "report_summary", "STAGES"]
 
 
-def write_report(manifest: Manifest, summary: Mapping[str, Any]) -> Path:
-    """Build ``out/report.html`` from ``summary`` (one object per stage, and ``_run``) and the files in ``out/``."""
+def write_report(manifest: Manifest, summary: Mapping[str, Any], progress: ProgressFn | None = None) -> Path:
+    """Build ``out/report.html`` from ``summary`` (one object per stage, and ``_run``) and the files in ``out/``
+    (``progress`` as :func:`trialproc.report.build.build_report` calls it)."""
     from ... import __version__
     from ...io.atomic import write_text_atomic
     from ...io.report_inputs import read_report_inputs
     from ...report.build import render_report
 
     inputs = read_report_inputs(manifest, summary, version=__version__)
-    return write_text_atomic(manifest.out_dir / "report.html", render_report(inputs))
+    return write_text_atomic(manifest.out_dir / "report.html", render_report(inputs, progress))
 
 
 def _upstream_summary(ctx: StageContext) -> dict[str, Any]:
@@ -50,7 +52,7 @@ def report_summary(summaries: Mapping[str, Any]) -> dict[str, Any]:
 
 def report_stage(ctx: StageContext) -> StageOutput:
     """Write ``out/report.html``."""
-    path = write_report(ctx.manifest, report_summary(_upstream_summary(ctx)))
+    path = write_report(ctx.manifest, report_summary(_upstream_summary(ctx)), ctx.progress)
     return StageOutput({"report": path}, {"path": "report.html", "bytes": path.stat().st_size})
 
 
