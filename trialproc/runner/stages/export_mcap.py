@@ -19,7 +19,7 @@ __all__ = ["mcap_stage", "McapOptions", "STAGES"]
 
 @dataclass(frozen=True)
 class McapOptions:
-    """What the MCAP carries beside the streams."""
+    """``[params.export_mcap]``: what the MCAP carries beside the streams."""
 
     #: pictures per second of each camera's video (0: no video)
     video_rate_hz: float = 2.0
@@ -39,7 +39,7 @@ def mcap_stage(ctx: StageContext) -> StageOutput:
     )
     from ...io.streams import read_streams
 
-    out, m, o = ctx.out_dir, ctx.manifest, McapOptions()
+    out, m, o = ctx.out_dir, ctx.manifest, ctx.params
     streams = read_streams(out / "streams")
     t0, time_base = t0_unix_from_streams(streams, m.trial.date)
     ship = next((i for i in m.imus if i.id == "ship"), None)
@@ -62,4 +62,4 @@ def _video_files(m: Manifest) -> list[Path]:
     return [c.file for c in m.cameras]
 
 
-STAGES = (Stage("export_mcap", mcap_stage, needs=("*",), inputs=_video_files),)
+STAGES = (Stage("export_mcap", mcap_stage, params=McapOptions, needs=("*",), inputs=_video_files),)
