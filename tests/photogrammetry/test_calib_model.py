@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from trialproc.photogrammetry.calib_detect import board_points
+from trialproc.photogrammetry.calib_model import jackknife_sigmas
 from trialproc.photogrammetry.calibrate import TargetView, calibrate_camera
 from trialproc.photogrammetry.camera import CameraModel, CameraPose, project
 
@@ -55,3 +57,42 @@ def test_a_term_one_view_decides_is_held_and_the_view_named() -> None:
     assert any(x.startswith("stability: leaving view odd out moves ") for x in res.failed_gates)
     kept = calibrate_camera(_views(np.random.default_rng(3), odd=True), reject=False, terms="free")
     assert kept.lens is not None and "k3" in kept.lens.free  # terms asked for stay; the gate judges them
+
+
+def _shared_error_views(rng: np.random.Generator, n: int = 14) -> list[TargetView]:
+    """Board views whose corners share an error within each view: a smooth quadratic field of 0.25 px
+    coefficients, drawn anew for every view, plus 0.05 px independent noise."""
+    centre = OBJ.mean(axis=0)
+    out = []
+    for i in range(n):
+        a, e = np.radians(rng.uniform(-35, 35, 2))
+        shift = np.r_[rng.uniform(-0.06, 0.06, 2), 0.0]
+        eye = centre + shift + rng.uniform(0.35, 0.5) * np.array([np.sin(a) * np.cos(e), np.sin(e),
+                                                                   -np.cos(a) * np.cos(e)])
+        uv = project(OBJ, TRUTH, CameraPose.look_at(eye, centre + shift, up_ship=UP))
+        x, y = ((uv - [320.0, 240.0]) / 320.0).T
+        c = rng.normal(scale=0.25, size=(2, 3))
+        field = np.column_stack([c[k, 0] * x**2 + c[k, 1] * x * y + c[k, 2] * y**2 for k in range(2)])
+        out.append(TargetView(f"v{i}", uv + field + rng.normal(scale=0.05, size=uv.shape), OBJ, 100.0, TRUTH.size))
+    return out
+
+
+def test_sigmas_cover_errors_the_corners_of_a_view_share() -> None:
+    formal, reported = [], []
+    for seed in range(12):
+        res = calibrate_camera(_shared_error_views(np.random.default_rng(seed)), terms=("k1", "k2"), reject=False)
+        for n in ("fx", "fy", "cx", "cy", "k1", "k2"):
+            err = getattr(res.model, n) - getattr(TRUTH, n)
+            formal.append(err / res.formal_sigmas[n])
+            reported.append(err / res.model.sigmas[n])
+    z_formal, z = float(np.sqrt(np.mean(np.square(formal)))), float(np.sqrt(np.mean(np.square(reported))))
+    assert z_formal > 1.6  # OpenCV's sigmas, corners taken as independent: measured 2.1
+    assert 0.7 < z < 1.4, z  # the larger of those and the jackknife over the views: measured 1.06
+    assert max(abs(x) for x in reported) < 4.0
+
+
+def test_jackknife_sigmas_of_a_mean_are_its_standard_error() -> None:
+    x = np.random.default_rng(5).normal(size=9)
+    loo = [{"m": float(np.delete(x, i).mean())} for i in range(9)]
+    assert jackknife_sigmas(loo, ["m"])["m"] == pytest.approx(np.std(x, ddof=1) / 3.0, rel=1e-12)
+    assert jackknife_sigmas(loo[:1], ["m"]) == {}

@@ -51,13 +51,24 @@ def test_right_camera_matches_the_published_calibration(right_views: tuple[list[
 
 
 def test_right_camera_with_the_model_chosen_by_the_data(right_views: tuple[list[TargetView], int]) -> None:
-    # the data ask for k3 (AIC gain 9.2, 2.95 sigma) which the reference held: K stays within tolerance, the
-    # distortion terms trade k2 against k3 (k2 0.150 against 0.107) and differ by more than 0.05 in sum
+    # the formal AIC asks for k3 (gain 9.2, 2.95 formal sigmas), which the reference held: K stays within
+    # tolerance, the distortion terms trade k2 against k3 (k2 0.150 against 0.107) and differ by more than 0.05
+    # in sum (calib_model's docstring: the left camera's OpenCV reference keeps k3 on weaker evidence)
     res = calibrate_camera(right_views[0])
     assert res.lens is not None and res.lens.free == ("k1", "k2", "p1", "p2", "k3")
     dK, dd = _l1(res.model, REF_RIGHT)
     assert dK < 10 and dd > 0.05 and res.failed_gates == []
-    assert abs(res.model.k3) / res.model.sigmas["k3"] > 2.0
+    assert abs(res.model.k3) / res.formal_sigmas["k3"] > 2.5
+    # the sigma reported is the views' (jackknife): k3 at 1.07 of it, not significant
+    assert abs(res.model.k3) / res.model.sigmas["k3"] < 1.2
+
+
+def test_the_views_scatter_more_than_the_formal_sigmas_say(right_views: tuple[list[TargetView], int]) -> None:
+    res = calibrate_camera(right_views[0], fix=["k3"])
+    ratio = {k: res.model.sigmas[k] / res.formal_sigmas[k] for k in res.formal_sigmas}
+    assert set(ratio) == {"fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2"}
+    # measured 1.5-3.2: corners of one view share its errors; every reported sigma is the jackknife's here
+    assert all(1.3 < r < 4.0 for r in ratio.values()), ratio
 
 
 def test_left_camera_matches_bouguets_calibration_too(shared_data: Path) -> None:

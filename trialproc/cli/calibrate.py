@@ -211,6 +211,7 @@ def _write(args: argparse.Namespace, library: Path, res: Any, target: dict[str, 
                "n_found": res.n_found, "rejected_views": res.rejected, "view_threshold_px": res.threshold_px,
                "views": [v.label for v in res.views], "refused_views": [f"{k}: {v}" for k, v in res.refused.items()],
                "lens_free": list(res.lens.free), "lens_reason": res.lens.reason,
+               **{f"formal_sigma_{k}": v for k, v in res.formal_sigmas.items()},
                **{f"gate_{g.name}": float(g.value) for g in res.gates},
                "failed_gates": res.failed_gates, "drift": [d["text"] for d in drift if d["flagged"]]}
     entry = CalibrationEntry(args.camera_id, date, res.model, res.rms_px, args.name, target, quality,

@@ -38,7 +38,7 @@ uniformly bad set):
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -103,25 +103,23 @@ def tilt_spread_deg(normals: np.ndarray) -> float:
     return float(np.degrees(np.arccos(cos.min())))
 
 
-def loo_shift(n_views: int, params: dict[str, float], sigmas: dict[str, float],
-              refit: Callable[[int], dict[str, float]]) -> tuple[float, str, int]:
+def loo_shift(params: dict[str, float], sigmas: dict[str, float],
+              loo: Sequence[dict[str, float]]) -> tuple[float, str, int]:
     """Largest move of an adjusted parameter, in its sigmas, when one view is left out.
 
     Parameters
     ----------
-    n_views : int
     params, sigmas : dict
         The adjustment with every view (only parameters with sigma > 0 are judged).
-    refit : callable
-        ``refit(i)`` -> the parameters without view ``i``.
+    loo : sequence of dict
+        ``loo[i]``: the parameters without view ``i``.
 
     Returns
     -------
     (shift, parameter, view index)
     """
     worst, name, at = 0.0, "", -1
-    for i in range(n_views):
-        p = refit(i)
+    for i, p in enumerate(loo):
         for k, s in sigmas.items():
             if s > 0 and k in p:
                 r = abs(p[k] - params[k]) / s

@@ -24,6 +24,25 @@ lens hierarchy, and stay only when the data ask for them:
    chosen terms are tried from the top (k3, p1 + p2, k2, k1) and the first
    that no longer lowers the AIC without that view is held.
 
+5. the sigmas a calibration reports are the larger of OpenCV's formal ones
+   and the jackknife over the views (:func:`jackknife_sigmas`, from the
+   leave-one-out refits the ``stability`` gate makes anyway). The formal
+   sigmas treat every corner's error as independent; the corners of one
+   view share its blur, lighting and board flatness, so the views scatter
+   more than that. On OpenCV's sample photographs (13 views of 54 corners,
+   left and right camera) the jackknife sigmas are 1.4-3.4 times the
+   formal ones.
+
+   The choice of terms stays with the formal AIC. Judged by the views, k3
+   would be held on both cameras of that pair (0.89 and 1.07 jackknife
+   sigmas) and the distortion would no longer agree with OpenCV's
+   published flags-0 result for the left camera (k3 0.155); the formal AIC
+   keeps it (1.9 sigma), and keeps k3 on the right camera too (2.95 sigma)
+   where Bouguet's published calibration holds it. No rule that ranks the
+   evidence for k3 agrees with both references, which made opposite
+   choices on weaker (left) and stronger (right) evidence; ``fix=["k3"]``
+   gives the held model.
+
 A term the user fixes (``fix``) is never tried and stays at 0 (or at the
 initial camera's value). ``terms="free"`` adjusts every term, as OpenCV's
 flags 0 do.
@@ -37,7 +56,7 @@ all eight (OpenCV's ``CALIB_RATIONAL_MODEL``).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -45,7 +64,7 @@ import numpy as np
 from ..errors import ParameterError
 
 __all__ = ["DISTORTION_TERMS", "RATIONAL_TERMS", "ALL_TERMS", "LensModel", "term_flags", "check_terms",
-           "choose_terms", "model_terms", "MODELS"]
+           "choose_terms", "model_terms", "MODELS", "jackknife_sigmas"]
 
 #: distortion terms of the standard model in the order they are tried
 DISTORTION_TERMS = ("k1", "k2", "p1", "p2", "k3")
@@ -162,3 +181,21 @@ def choose_terms(fit: Fit, fix: Sequence[str] = (), model: str = "standard") -> 
     user = f"; fixed by the user: {' '.join(fix)}" if fix else ""
     reason = f"terms chosen by AIC: {said or 'none tried'}{user}"
     return LensModel(free, fixed, reason, steps)
+
+
+def jackknife_sigmas(loo: Sequence[Mapping[str, float]], names: Sequence[str]) -> dict[str, float]:
+    """Jackknife sigmas over the views: ``sqrt((n - 1) / n * sum (p_i - mean p)^2)`` for each name.
+
+    Parameters
+    ----------
+    loo : sequence of mapping
+        ``loo[i]``: the parameters adjusted without view ``i`` (fewer than 2 gives an empty dict).
+    names : sequence of str
+        The parameters wanted (each in every ``loo[i]``).
+    """
+    n = len(loo)
+    if n < 2:
+        return {}
+    a = np.array([[p[k] for k in names] for p in loo], dtype=np.float64).reshape(n, len(names))
+    sd = np.sqrt((n - 1) / n * np.sum((a - a.mean(axis=0)) ** 2, axis=0))
+    return {k: float(x) for k, x in zip(names, sd, strict=True)}

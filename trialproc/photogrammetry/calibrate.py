@@ -13,8 +13,8 @@ views refused: :mod:`.calib_detect`), :func:`select_views` to keep a diverse,
 sharp subset of a video's frames, :func:`calibrate_camera` with the
 distortion terms chosen by the data (:mod:`.calib_model`), per-view RMS and
 rejection of views whose RMS is above ``median + k * MAD`` or twice the
-median, parameter sigmas from ``stdDeviationsIntrinsics``, a coverage map,
-and the absolute quality gates (:mod:`.calib_gates`).
+median, parameter sigmas (the larger of ``stdDeviationsIntrinsics`` and the
+jackknife over the views), a coverage map, and the absolute quality gates (:mod:`.calib_gates`).
 :func:`calibrate_from_frames` is the whole chain on a stream of frames: the
 one ``trialproc calibrate`` and the ``interior`` stage call; with
 ``refuse_poor`` it refuses a calibration that fails a gate.
@@ -37,7 +37,15 @@ from .._check import check_option, check_positive
 from ..errors import CalibrationError, InputError, ParameterError
 from .calib_detect import MAX_COMB_RATIO, MAX_EDGE_PX, find_board, refusal
 from .calib_gates import Gate, GateBounds, check_gates, coverage_share, failed_lines, loo_shift, tilt_spread_deg
-from .calib_model import ALL_TERMS, LensModel, check_terms, choose_terms, model_terms, term_flags
+from .calib_model import (
+    ALL_TERMS,
+    LensModel,
+    check_terms,
+    choose_terms,
+    jackknife_sigmas,
+    model_terms,
+    term_flags,
+)
 from .camera import ALL_INTRINSIC_NAMES, CameraModel
 
 __all__ = [
@@ -120,7 +128,7 @@ class CalibrationResult:
     Attributes
     ----------
     model : CameraModel
-        With ``sigmas`` from OpenCV's ``stdDeviationsIntrinsics``.
+        With ``sigmas``: the larger of OpenCV's ``stdDeviationsIntrinsics`` and the jackknife over the views.
     rms_px : float
         OpenCV's RMS reprojection error of the views kept.
     per_view_rms_px : dict
@@ -145,6 +153,9 @@ class CalibrationResult:
         Views found but refused (label -> reason: blurred, combed).
     n_found : int
         Images in which the target was found (:func:`calibrate_from_frames`).
+    formal_sigmas : dict
+        OpenCV's ``stdDeviationsIntrinsics`` by name; ``model.sigmas`` holds the larger of these and the
+        jackknife over the views (:mod:`.calib_model`).
     """
 
     model: CameraModel
@@ -160,6 +171,7 @@ class CalibrationResult:
     gates: list[Gate] = field(default_factory=list)
     refused: dict[str, str] = field(default_factory=dict)
     n_found: int = 0
+    formal_sigmas: dict[str, float] = field(default_factory=dict)
 
     @property
     def failed_gates(self) -> list[str]:
@@ -506,19 +518,17 @@ class _Adjust:
         return choose_terms(fit, fix, self.model)
 
 
-def _stability(adj: _Adjust, views: Sequence[TargetView], free: Sequence[str], values: dict[str, float],
-               sigmas: dict[str, float]) -> tuple[float, str, str]:
+def _leave_one_out(adj: _Adjust, views: Sequence[TargetView], free: Sequence[str],
+                   values: dict[str, float]) -> list[dict[str, float]]:
+    """The parameters adjusted without each view in turn (none for fewer than 4 views)."""
     if len(views) < 4:
-        return 0.0, "", ""
-
+        return []
     full = _params_matrix(values, adj.model)
-
-    def refit(i: int) -> dict[str, float]:
+    out = []
+    for i in range(len(views)):
         _, K, dist, std, _ = adj.fit([v for j, v in enumerate(views) if j != i], free, guess=full)
-        return _params(K, dist, std)[0]
-
-    shift, name, at = loo_shift(len(views), values, sigmas, refit)
-    return shift, name, views[at].label if at >= 0 else ""
+        out.append(_params(K, dist, std)[0])
+    return out
 
 
 #: terms held with a term one view decides (the hierarchy of :mod:`.calib_model`)
@@ -526,38 +536,58 @@ _WITH = {"k1": ("k1", "k2", "k3", "k4", "k5", "k6"), "k2": ("k2", "k3", "k4", "k
          "p1": ("p1", "p2"), "p2": ("p1", "p2"), "k4": ("k4", "k5", "k6")}
 
 
-def _settle(adj: _Adjust, views: Sequence[TargetView], lens: LensModel, fit: tuple[float, Any, Any, Array],
-            bound: float, chosen: bool) -> tuple[LensModel, tuple[float, Any, Any, Array], tuple[float, str, str]]:
-    """Leave-one-out stability; a distortion term chosen by the data that one view decides is held.
+@dataclass(frozen=True)
+class _Settled:
+    """The final adjustment: lens model, fit, the stability figure and the jackknife sigmas over the views."""
 
-    When leaving one view out moves a parameter by more than ``bound`` sigmas, the chosen terms are tried from
-    the top of the hierarchy (k3, p1 + p2, k2, k1): the first that, without that view, no longer lowers the
-    AIC (:mod:`.calib_model`) is not asked for by the other views; it is held (with the terms after it), the
-    camera adjusted again, and the check repeated. Terms the user asked for stay; the ``stability`` gate
-    judges them.
+    lens: LensModel
+    fit: tuple[float, Any, Any, Array]
+    loo: tuple[float, str, str]
+    jackknife: dict[str, float]
+
+
+def _settle(adj: _Adjust, views: Sequence[TargetView], lens: LensModel, fit: tuple[float, Any, Any, Array],
+            bound: float, chosen: bool) -> _Settled:
+    """Leave-one-out refits: the stability figure, the jackknife sigmas, and a chosen term one view decides.
+
+    When the terms were chosen by the data (``chosen``) and leaving one view out moves a parameter by more than
+    ``bound`` (formal) sigmas, the chosen terms are tried from the top of the hierarchy (k3, p1 + p2, k2, k1):
+    the first that, without that view, no longer lowers the AIC (:mod:`.calib_model`) is not asked for by the
+    other views; it is held with the terms after it, the camera adjusted again and the check repeated.
+
+    Terms the user asked for stay; the ``stability`` gate judges them.
     """
     rms, K, dist, std = fit
     while True:
         values, sig = _params(K, dist, std)
-        loo = _stability(adj, views, lens.free, values, sig)
-        shift, name, lab = loo
-        if not chosen or shift <= bound:
-            return lens, (rms, K, dist, std), loo
-        found = _unsupported(adj, [v for v in views if v.label != lab], lens.free)
+        loo_params = _leave_one_out(adj, views, lens.free, values)
+        shift, name, at = loo_shift(values, sig, loo_params)
+        lab = views[at].label if at >= 0 else ""
+        jk = jackknife_sigmas(loo_params, [k for k, v in sig.items() if v > 0])
+        settled = _Settled(lens, (rms, K, dist, std), (shift, name, lab), jk)
+        if not chosen:
+            return settled
+        rest = [v for v in views if v.label != lab]
+        found = _unsupported(adj, rest, lens.free, (K, dist)) if shift > bound else None
         if found is None:
-            return lens, (rms, K, dist, std), loo
+            return settled
         drop, gain = found
-        free = tuple(t for t in lens.free if t not in drop)
         note = (f"; {'+'.join(drop)} then held: leaving view {lab} out moves {name} by {shift:.1f} sigma and "
                 f"without it {'+'.join(drop)} lowers the AIC by {gain:.2f} only (one view decides it)")
+        free = tuple(t for t in lens.free if t not in drop)
         lens = LensModel(free, tuple(t for t in model_terms(adj.model) if t not in free), lens.reason + note,
                          lens.steps)
         rms, K, dist, std, _ = adj.fit(views, free)
 
 
-def _unsupported(adj: _Adjust, rest: Sequence[TargetView], free: Sequence[str]) -> tuple[tuple[str, ...], float] | None:
-    """The highest adjusted term (with those after it) that the views ``rest`` do not ask for, and its AIC gain."""
-    with_all = adj.fit(rest, free)[0]
+def _unsupported(adj: _Adjust, rest: Sequence[TargetView], free: Sequence[str],
+                 full: tuple[Any, Any]) -> tuple[tuple[str, ...], float] | None:
+    """The highest adjusted term (with those after it) that the views ``rest`` do not ask for, and its AIC gain.
+
+    The adjustment with every term starts from OpenCV's own start and from ``full`` (K, dist of all the views);
+    the better counts (a rational lens can stop far from its minimum from the first).
+    """
+    with_all = min(adj.fit(rest, free)[0], adj.fit(rest, free, guess=full)[0])
     n = 2 * sum(len(v.image_points) for v in rest)
     for head in ("k4", "k3", "p1", "k2", "k1"):
         if head not in free:
@@ -661,14 +691,16 @@ def calibrate_camera(
         rms, K, dist, std, _ = adj.fit(used, lens.free)
     b = bounds or GateBounds()
     chosen = isinstance(terms, str) and terms == "auto"
-    lens, (rms, K, dist, std), loo = _settle(adj, used, lens, (rms, K, dist, std), b.max_loo_shift, chosen)
-    sig = _params(K, dist, std)[1]
-    cam = CameraModel.from_opencv(K, dist, size, sigmas={k: v for k, v in sig.items() if v > 0})
+    st = _settle(adj, used, lens, (rms, K, dist, std), b.max_loo_shift, chosen)
+    lens, (rms, K, dist, std), loo = st.lens, st.fit, st.loo
+    formal = {k: v for k, v in _params(K, dist, std)[1].items() if v > 0}
+    sig = {k: max(v, st.jackknife.get(k, 0.0)) for k, v in formal.items()}
+    cam = CameraModel.from_opencv(K, dist, size, sigmas=sig)
     gates = check_gates(rms_px=rms, n_views=len(used), coverage=coverage_share(used, size, grid),
                         tilt_deg=_tilt(used), loo=loo, clamped=[v.label for v in used if v.window_clamped],
                         bounds=b)
     return CalibrationResult(cam, rms, per, rejected, list(used), rms0, thr, coverage_map(used, size, grid=grid),
-                             lens=lens, gates=gates)
+                             lens=lens, gates=gates, formal_sigmas=formal)
 
 
 def calibrate_from_frames(
