@@ -133,3 +133,13 @@ def test_every_reader_survives_random_damage(seed_files: dict[str, Path], fmt: s
 def test_every_reader_survives_much_random_damage(seed_files: dict[str, Path], fmt: str,
                                                   read: Callable[[Path], Any]) -> None:
     _fuzz(seed_files[fmt], read, 300)
+
+
+def test_a_c3d_whose_rate_parameter_became_an_array_is_refused_in_one_line(seed_files: dict[str, Path],
+                                                                         tmp_path: Path) -> None:
+    # found by the long run: one flipped bit gives POINT:RATE a second dimension (a list of lists)
+    p = tmp_path / "markers.c3d"
+    p.write_bytes(apply_damage(seed_files["c3d"].read_bytes(), [("flip", 0.0, 9, 217)]))
+    with pytest.raises(TrialprocError, match=r"parameter POINT:\w+ is not a number"):
+        _markers(p)
+    _check_outcome(_markers, p)

@@ -347,8 +347,14 @@ def _parameter_value(b: _C3DBytes, o: int) -> Any:
     return vals[0] if nd == 0 else vals
 
 
-def _first(v: Any) -> Any:
-    return v[0] if isinstance(v, list) and v else v
+def _number(path: Path, name: str, v: Any) -> float:
+    """The first value of a numeric parameter (nested lists of a multi-dimensional one included)."""
+    while isinstance(v, list) and v:
+        v = v[0]
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not np.isfinite(v):
+        raise FormatError(path, None, f"parameter {name} is not a number ({v!r:.40})",
+                          "the parameter section is damaged")
+    return float(v)
 
 
 def read_c3d(path: str | Path, *, strict: bool = False) -> MarkerData:
@@ -381,10 +387,10 @@ def read_c3d(path: str | Path, *, strict: bool = False) -> MarkerData:
     b = _C3DBytes(p, data, proc)
     params = _read_parameters(b, pstart)
     point = params.get("POINT", {})
-    n_points = int(_first(point.get("USED", b.u16(2))))
-    scale = float(_first(point.get("SCALE", b.floats(12, 1)[0])))
-    rate = float(_first(point.get("RATE", b.floats(20, 1)[0])))
-    data_block = int(_first(point.get("DATA_START", b.u16(16)))) & 0xFFFF
+    n_points = int(_number(p, "POINT:USED", point.get("USED", b.u16(2))))
+    scale = _number(p, "POINT:SCALE", point.get("SCALE", b.floats(12, 1)[0]))
+    rate = _number(p, "POINT:RATE", point.get("RATE", b.floats(20, 1)[0]))
+    data_block = int(_number(p, "POINT:DATA_START", point.get("DATA_START", b.u16(16)))) & 0xFFFF
     first_frame, last_frame = b.u16(6), b.u16(8)
     n_frames = max(last_frame - first_frame + 1, 0)
     units = str(point.get("UNITS", "mm")).strip().lower() or "mm"
