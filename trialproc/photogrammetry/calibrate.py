@@ -600,6 +600,16 @@ def _unsupported(adj: _Adjust, rest: Sequence[TargetView], free: Sequence[str],
     return None
 
 
+#: significant digits of a stated sigma: far more than a sigma is known to (about 20 % from a dozen views), few
+#: enough that the last bits OpenCV's covariance inverse takes from the BLAS thread count do not reach the
+#: orientation, which weights the intrinsics by these sigmas
+SIGMA_DIGITS = 6
+
+
+def _sig_digits(x: float) -> float:
+    return float(f"{x:.{SIGMA_DIGITS}g}")
+
+
 def _tilt(views: Sequence[TargetView]) -> float:
     return tilt_spread_deg(np.array([_board_normal(v) for v in views]))
 
@@ -693,8 +703,8 @@ def calibrate_camera(
     chosen = isinstance(terms, str) and terms == "auto"
     st = _settle(adj, used, lens, (rms, K, dist, std), b.max_loo_shift, chosen)
     lens, (rms, K, dist, std), loo = st.lens, st.fit, st.loo
-    formal = {k: v for k, v in _params(K, dist, std)[1].items() if v > 0}
-    sig = {k: max(v, st.jackknife.get(k, 0.0)) for k, v in formal.items()}
+    formal = {k: _sig_digits(v) for k, v in _params(K, dist, std)[1].items() if v > 0}
+    sig = {k: _sig_digits(max(v, st.jackknife.get(k, 0.0))) for k, v in formal.items()}
     cam = CameraModel.from_opencv(K, dist, size, sigmas=sig)
     gates = check_gates(rms_px=rms, n_views=len(used), coverage=coverage_share(used, size, grid),
                         tilt_deg=_tilt(used), loo=loo, clamped=[v.label for v in used if v.window_clamped],
