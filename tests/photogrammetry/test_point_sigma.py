@@ -96,3 +96,18 @@ def test_orientation_json_keeps_the_pose_covariance(tmp_path: Path) -> None:
     p.write_text(json.dumps(doc))
     with pytest.raises(FormatError, match=r"expected a finite symmetric 12x12 matrix, got shape \(6, 6\)"):
         read_orientation(p)
+    # a covariance symmetric to its last bits only (entries of 1e-12 beside 4e-4, as the bundle writes them) is
+    # read, symmetrised; one that is not symmetric is refused with the difference
+    doc["pose_covariance"]["matrix"] = (S + np.triu(np.full((12, 12), 6e-16 * np.abs(S).max()), 1)).tolist()
+    p.write_text(json.dumps(doc))
+    back = read_orientation(p)
+    assert back.pose_covariance is not None and np.array_equal(back.pose_covariance, back.pose_covariance.T)
+    doc["pose_covariance"]["matrix"] = (S + np.triu(np.full((12, 12), 1e-3 * np.abs(S).max()), 1)).tolist()
+    p.write_text(json.dumps(doc))
+    with pytest.raises(FormatError, match=r"pose_covariance.matrix: not symmetric \(largest difference "):
+        read_orientation(p)
+    written = write_orientation(tmp_path / "again.json", Orientation(
+        poses, o.position_sigma_m, o.rotation_sigma_rad, 0.3, 0.4, 10, 0,
+        pose_covariance=S + np.triu(np.full((12, 12), 1e-20), 1)))
+    M = np.array(json.loads(written.read_text())["pose_covariance"]["matrix"])
+    assert np.array_equal(M, M.T)  # written symmetric

@@ -129,7 +129,7 @@ def write_orientation(path: str | Path, orientation: Orientation) -> Path:
     }
     if orientation.pose_covariance is not None:
         doc["pose_covariance"] = {"cameras": list(orientation.poses), "parameters": list(_POSE_PARAMS),
-                                  "matrix": np.asarray(orientation.pose_covariance).tolist()}
+                                  "matrix": _symmetric(orientation.pose_covariance).tolist()}
     if orientation.clock_shifts:
         doc["clock_refinement"] = {"shifts": {
             cid: {"offset_ms": 1e3 * v.offset_s, "rate_ppm": 1e6 * v.rate, "t_ref_s": v.t_ref_s}
@@ -232,7 +232,18 @@ def _pose_cov(block: Any, path: Path, ids: list[str]) -> np.ndarray:
         a = np.asarray(block.get("matrix"), dtype=np.float64)
     except (TypeError, ValueError) as err:
         raise FormatError(path, None, f"pose_covariance.matrix: not a matrix of numbers ({err})") from err
-    if a.shape != (n, n) or not np.all(np.isfinite(a)) or not np.allclose(a, a.T, rtol=1e-9, atol=1e-18):
+    if a.shape != (n, n) or not np.all(np.isfinite(a)):
         raise FormatError(path, None, f"pose_covariance.matrix: expected a finite symmetric {n}x{n} matrix, "
                           f"got shape {a.shape}")
-    return a
+    scale = float(np.abs(a).max()) if a.size else 0.0
+    if np.abs(a - a.T).max(initial=0.0) > 1e-9 * scale:
+        raise FormatError(path, None, f"pose_covariance.matrix: not symmetric (largest difference "
+                          f"{np.abs(a - a.T).max():.3g} against entries up to {scale:.3g})")
+    return _symmetric(a)
+
+
+def _symmetric(a: Any) -> np.ndarray:
+    """``(A + A^T) / 2``: a covariance computed in floating point is symmetric to its last bits only."""
+    m = np.asarray(a, dtype=np.float64)
+    out: np.ndarray = 0.5 * (m + m.T)
+    return out
