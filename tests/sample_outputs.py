@@ -1,8 +1,12 @@
 """Fingerprint of a processed sample trial's ``out/`` folder, and its comparison with the committed reference.
 
-The reference (``tests/data/sample_outputs/reference.json``) was recorded from
-the sample trial (``sample_data/tiny-trial``) processed by the code before the
-stage refactor of issue 14 (commit 0712f0f). It is compact: per stream column a
+The reference (``tests/data/sample_outputs/reference.json``) is recorded from
+the sample trial (``sample_data/tiny-trial``) processed by the commit that
+last wrote it (``git log tests/data/sample_outputs/reference.json``). It was
+first recorded by the code before the stage refactor of issue 14 (commit
+0712f0f); the changes accepted against that one since (issues 14, 17, 18,
+20, with their reasons in the history of ``accepted/``) are folded into the
+present recording, so that every output is compared again. It is compact: per stream column a
 SHA-256 of its float64 values plus counts, extremes, mean, standard deviation,
 quantiles, block hashes (to say where two columns first differ) and a few
 evenly spaced samples; the JSON outputs in full (minus what is legitimately
@@ -15,15 +19,19 @@ counts).
 Every value is compared exactly unless ``TOLERANCES`` names it; a difference
 that is a deliberate, reviewed change goes into ``ACCEPTED`` (or a topic file in
 ``data/sample_outputs/accepted/``) with its reason.
-How the tolerances were measured: the reference code processed the sample
-trial six more times on a 2-core machine: twice serially, once with
-``--jobs 2``, once with ``OPENBLAS_NUM_THREADS=4``, and twice with one
-OpenBLAS thread (alone, and with ``OMP_NUM_THREADS=MKL_NUM_THREADS=1``). Every
-file of ``out/`` outside ``cache/`` was byte-identical to the reference,
-``trial.mcap`` and ``report.html`` included, except in the one-thread runs,
-where the calibration sigmas moved by up to 1.4e-13 relative (and with them
-the bytes of the files that show them, and the downstream stage keys in
-``provenance.json``): hence the one tolerance below.
+How the tolerances were measured: the code of commit 0712f0f processed the
+sample trial six more times on a 2-core machine (serially, ``--jobs 2``, 4
+and 1 OpenBLAS threads); the intrinsic sigmas moved by up to 1.4e-13
+relative with the thread count: hence the sigma tolerance below. The outputs
+downstream of the camera orientation move too (1e-15 in the poses, 1e-6
+relative in the identified gains, measured on the present code: 1 thread
+against 2), which the changes accepted then had hidden.
+
+The linear algebra rounds its last bits with the BLAS thread count, so the
+reference is recorded, and the guard processes, with one thread
+(:data:`PINNED_THREADS`)::
+
+    OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 python -m trialproc process TRIAL
 
 Usage::
 
@@ -53,6 +61,7 @@ from numpy.typing import NDArray
 
 __all__ = [
     "ACCEPTED",
+    "PINNED_THREADS",
     "REFERENCE",
     "TOLERANCES",
     "Tolerance",
@@ -61,6 +70,9 @@ __all__ = [
     "fingerprint",
     "main",
 ]
+
+#: the environment of a pinned run: one BLAS / OpenMP thread (the module docstring)
+PINNED_THREADS = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 #: the committed reference fingerprint
 REFERENCE = Path(__file__).resolve().parent / "data" / "sample_outputs" / "reference.json"
@@ -111,37 +123,9 @@ TOLERANCES: dict[str, Tolerance] = {
     "summary.json:orientation.intrinsics.*.sigmas.*": _SIGMAS,
 }
 
-#: ``"<output>:<key pattern>"`` (fnmatch) -> why a difference there is a deliberate change (issue 14), not a regression.
+#: ``"<output>:<key pattern>"`` (fnmatch) -> why a difference there is a deliberate change, not a regression.
 #: Also ``"files:<path pattern>"`` for a file added or removed on purpose.
-ACCEPTED: dict[str, str] = {
-    "files:generation.json": "issue 14, a consistent out/: the generation record, written last, says which run's "
-                             "outputs are visible together",
-    "streams/led_cam*.parquet:metadata.meta.width": "issue 14: sync reads the image size from the LED stream, not "
-                                                     "the video_leds summary",
-    "streams/led_cam*.parquet:metadata.meta.height": "the same",
-    "orientation.json:clock_refinement": "issue 14: triangulate reads the camera clock refinement from "
-                                         "orientation.json (written by io/), not the orientation summary",
-    "sync_initial.json:events": "issue 14: orientation reads the switch events from the sync file, not its summary",
-    "sync.json:events": "issue 14: the events under the final clocks, switch knocks with their camera-minus-IMU "
-                        "residual, computed once by the orientation stage instead of by the report",
-    "files:streams/alpha_compared.parquet": "issue 14: the report draws the posture stage's own comparison "
-                                            "(band-passed measured alpha beside the simulated one), recomputes nothing",
-    "trial.mcap:channels./streams/alpha_compared": "the same stream in the MCAP export",
-    "trial.mcap:messages": "the same: one more channel",
-    "summary.json:export_mcap.channels": "the same",
-    "summary.json:export_mcap.messages": "the same",
-    "summary.json:posture.comparison": "the same: the comparison's settings and figures, for the report",
-    "summary.json:mii.criteria": "issue 14: the personnel criteria computed by the mii stage, not by the report",
-    "summary.json:deck_motion.filter_order": "issue 14: processing.filter_order reaches the filter and is reported",
-    "summary.json:ingest_imu.imus.*.gaps": "issue 14: the report shows the ingest stage's gap count, not its own",
-    "summary.json:ingest_imu.imus.*.longest_step_s": "the same",
-    "report.html:sections.1": "issue 18: the summary badge is the worst of all sections (was ok beside warn and "
-                              "fail sections), as docs/report.md promises",
-    "report.html:sections.8": "issue 18: the MII section is graded on the rate and its Graham risk level (extreme, "
-                              "5/min; fail from 3/min, STANAG 4154 limit 1/min), no longer info",
-    "summary.json:deck_motion.bridged_share": "issue 17: the share of deck samples resting on short gaps bridged "
-                                             "by interpolation (0 for the gap-free sample trial)",
-}
+ACCEPTED: dict[str, str] = {}
 
 #: more accepted changes, one JSON file per topic (``{"<output>:<key pattern>": "reason"}``), so that work on
 #: separate topics never edits the same lines

@@ -1,8 +1,10 @@
-"""The sample trial's outputs are those of the code before the stage refactor (issue 14), shown against a reference.
+"""The sample trial's outputs change only where a reviewed change says so, shown against a reference.
 
 ``tests/data/sample_outputs/reference.json`` is the fingerprint (see
-``tests/sample_outputs.py``) of ``sample_data/tiny-trial`` processed by commit
-0712f0f. The guard below processes a copy with the current code and compares.
+``tests/sample_outputs.py``) of ``sample_data/tiny-trial`` processed by the
+commit that last recorded it (first the code before the stage refactor of
+issue 14, commit 0712f0f). The guard below processes a copy with the current
+code and compares.
 
 Bit-exact (SHA-256 of every column's float64 values, NaNs canonical): every
 ``streams/*.parquet`` column, its units, frame, source and meta; every number
@@ -14,13 +16,14 @@ and message data, and the file's time range; ``report.html``'s title, section
 titles with their badges and its figure, SVG and table counts; the set of
 files in ``out/`` (``cache/`` aside).
 
-Within a tolerance: the intrinsic sigmas of the calibration (in the
-calibration files, ``orientation.json`` and ``summary.json``), relative 1e-12:
-OpenCV's ``stdDeviationsIntrinsics`` moves by up to 1.4e-13 relative with the
-OpenBLAS thread count (measured: 1 thread against 2 and 4). Every other file
-of ``out/`` (``cache/`` aside) was byte-identical over six more runs of the
-reference code (serially twice, ``--jobs 2``, 4 OpenBLAS threads, 1 OpenBLAS
-thread twice), ``trial.mcap`` and ``report.html`` included.
+The guard processes the trial with one BLAS thread (``PINNED_THREADS`` of
+``tests/sample_outputs.py``), as the reference was recorded: the bundle's and
+OpenCV's linear algebra round their last bits differently with the OpenBLAS
+thread count (1 thread against 2 moves the camera poses by 1e-15, the
+identified gains by 1e-6 relative), so a bit-exact comparison holds for one
+thread count and one CPU's BLAS kernels. Within a tolerance: the intrinsic
+sigmas of the calibration (in the calibration files, ``orientation.json``
+and ``summary.json``), relative 1e-12.
 
 Not compared: the bytes of ``trial.mcap`` and ``report.html`` (their
 structure is, and each MCAP channel's message data) and the report's byte
@@ -30,8 +33,9 @@ keys (the refactor types the parameters and keys the cache on the code, by
 design); the stage cache; the run bookkeeping of ``summary.json`` beyond
 each stage's status.
 
-A difference that is a deliberate fix demanded by issue 14 goes into
-``ACCEPTED`` of ``tests/sample_outputs.py`` with its reason. Run the guard
+A difference that is a deliberate change goes into a topic file of
+``tests/data/sample_outputs/accepted/`` with its reason (or the reference is
+recorded again, saying so in the commit). Run the guard
 alone with ``.venv/bin/python -m pytest -q tests/test_sample_outputs.py``, or
 compare an already processed folder with ``.venv/bin/python
 tests/sample_outputs.py compare TRIAL/out --limit 0``.
@@ -76,12 +80,16 @@ so = _load_helper()
 
 @pytest.fixture(scope="module")
 def processed_sample(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A copy of the sample trial processed by the current code (once for this module)."""
-    from trialproc.cli import main
+    """A copy of the sample trial processed by the current code (once for this module), one BLAS thread."""
+    import os
+    import subprocess
 
     trial = tmp_path_factory.mktemp("sample-outputs") / "tiny-trial"
     shutil.copytree(SAMPLE, trial, ignore=shutil.ignore_patterns("out"))
-    assert main(["process", str(trial), "--quiet"]) == 0
+    env = {**os.environ, **so.PINNED_THREADS}
+    run = subprocess.run([sys.executable, "-m", "trialproc", "process", str(trial), "--quiet"], env=env,
+                         capture_output=True, text=True, timeout=900)
+    assert run.returncode == 0, run.stderr[-2000:]
     return trial / "out"
 
 
@@ -107,14 +115,14 @@ def test_reference_is_compact_and_covers_every_output() -> None:
     ref = so.load_reference()
     assert so.REFERENCE.stat().st_size < 400_000
     streams = [f for f in ref["files"] if f.startswith("streams/")]
-    assert len(streams) == 25 and sorted(ref["streams"]) == streams
-    assert sum(len(s["columns"]) for s in ref["streams"].values()) == 297
+    assert len(streams) == 26 and sorted(ref["streams"]) == streams
+    assert sum(len(s["columns"]) for s in ref["streams"].values()) == 301
     assert set(ref["json"]) == {"sync.json", "sync_initial.json", "orientation.json", "static_com.json",
                                 "summary.json", "provenance.json"}
     assert len(ref["calibration"]) == 3 and len(ref["binary"]) == 16
     assert ref["mcap"]["channels"]["/streams/simulation"]["messages"] == 2400
-    assert len(ref["mcap"]["channels"]) == ref["json"]["summary.json"]["export_mcap"]["channels"] == 31
-    assert ref["report"]["figures"] == 11 and "h2 Synchronisation ok" in ref["report"]["sections"]
+    assert len(ref["mcap"]["channels"]) == ref["json"]["summary.json"]["export_mcap"]["channels"] == 36
+    assert ref["report"]["figures"] == 15 and "h2 Synchronisation ok" in ref["report"]["sections"]
     assert all(t.reason for t in so.TOLERANCES.values()) and all(so.ACCEPTED.values())
 
 
