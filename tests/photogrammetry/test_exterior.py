@@ -194,3 +194,21 @@ def test_orient_from_tracks_refuses_bad_inputs() -> None:
         OrientOptions(2, 100, 0.0, 0.25)
     with pytest.raises(ParameterError, match="max_points: must be at least 1"):
         OrientOptions(2, 0, 0.5, 0.25)
+
+
+def test_datum_strength_of_a_triangle_and_of_points_nearly_on_a_line() -> None:
+    from trialproc.photogrammetry.exterior import datum_strength
+
+    R, s = 0.8, 0.003  # an equilateral triangle of radius R in a plane: inertia diag(1.5, 1.5, 3) R^2 / s^2
+    a = np.radians([90.0, 210.0, 330.0])
+    tri = np.c_[R * np.cos(a), R * np.sin(a), np.zeros(3)] + [2.0, 0.5, 1.7]
+    d = datum_strength(tri, [s] * 3)
+    assert d.rotation_sigma_rad == pytest.approx(s / (R * np.sqrt(1.5)), rel=1e-12)
+    assert abs(d.axis[2]) < 1e-12  # the weakest axis lies in the triangle's plane
+    # the synthetic scene's switch, sync and wand home: the home lies 10 cm from the switch-sync line
+    line = datum_strength([[1.5, -0.55, 2.1], [2.6, 0.7, 2.45], [2.2, 0.310553, 2.433601]], [s] * 3)
+    along = np.subtract([2.6, 0.7, 2.45], [1.5, -0.55, 2.1])
+    assert np.degrees(line.rotation_sigma_rad) == pytest.approx(2.0, abs=0.05)
+    assert abs(line.axis @ along) / np.linalg.norm(along) > 0.99
+    with pytest.raises(ParameterError, match="need two or more points with one sigma each, got 3 and 2"):
+        datum_strength(tri, [s, s])

@@ -477,3 +477,17 @@ def test_spectra_units_and_the_window_actually_used(full_inputs):
     n = len(short["ship_at_subject"])
     assert f"one Hann window over the whole {format_value(n * 0.01, 3)} s record, shorter than 60 s" in psd.caption
     assert "windows of 60 s" not in psd.caption
+
+
+def test_a_weak_datum_warns_in_the_orientation_section(make_inputs):
+    r = make_inputs(moved=False)
+    summ = dict(r.summary)
+    weak = {"rotation_sigma_deg": 2.0, "weak_axis": [-0.64, -0.74, -0.22], "lever_m": 0.05, "warn_deg": 0.2}
+    summ["orientation"] = {**summ["orientation"], "datum": weak}
+    sec = cameras.build_orientation_section(dataclasses.replace(r, summary=summ))
+    assert sec.status == "warn"
+    assert sec.paragraphs[1].startswith("WEAK DATUM: the reference points fix the ship frame's rotation about its "
+                                        "weakest axis (-0.64, -0.74, -0.22) to 2 deg")
+    summ["orientation"] = {**summ["orientation"], "datum": {**weak, "rotation_sigma_deg": 0.05}}
+    strong = cameras.build_orientation_section(dataclasses.replace(r, summary=summ))
+    assert strong.status == "ok" and strong.paragraphs[1].startswith("The reference points fix")

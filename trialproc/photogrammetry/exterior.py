@@ -21,6 +21,7 @@ and the cameras are tested for a move or vibration during the trial.
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -40,10 +41,12 @@ from .stability import CameraStability, detect_camera_motion
 from .timing import ClockShift, SwitchTie, common_instants, refine_time_offsets, tie_to_switch
 from .triangulate import triangulate
 
-__all__ = ["ReferencePointLike", "KnownDistanceLike", "NamedPoints", "OrientOptions", "Round", "ExteriorResult",
+__all__ = ["ReferencePointLike", "KnownDistanceLike", "DatumStrength", "datum_strength", "DATUM_WARN_RAD",
+           "NamedPoints", "OrientOptions", "Round", "ExteriorResult",
            "LedPoints", "named_points", "spread_points", "orient_from_tracks", "led_points"]
 
 Array = NDArray[np.float64]
+log = logging.getLogger(__name__)
 
 
 class ReferencePointLike(Protocol):
@@ -246,6 +249,8 @@ class ExteriorResult:
     min_shift_px : float
     median_point_sigma_m : float
         Median length of the tie points' sigma vectors, m.
+    datum : DatumStrength or None
+        How well the reference points found fix the frame's rotation.
     """
 
     camera_ids: tuple[str, ...]
@@ -260,6 +265,7 @@ class ExteriorResult:
     stability: list[CameraStability] = field(default_factory=list)
     min_shift_px: float = 0.0
     median_point_sigma_m: float = float("nan")
+    datum: DatumStrength | None = None
 
     def __post_init__(self) -> None:
         if set(self.shifts) != set(self.camera_ids):
@@ -302,7 +308,62 @@ class ExteriorResult:
             "median_point_sigma_m": self.median_point_sigma_m,
             "any_camera_moved": any(v["moved"] for v in stab.values()), "stability": stab,
             "intrinsics": {cid: describe_model(mod) for cid, mod in zip(self.camera_ids, res.models, strict=True)},
+            "datum": None if self.datum is None else self.datum.summary(),
         }
+
+
+#: a datum whose weakest rotation is known to worse than this (rad, 0.2 deg) is warned about: the lean angles
+#: the report compares are good to about 0.1 deg when the datum is exact (docs/photogrammetry.md)
+DATUM_WARN_RAD = float(np.radians(0.2))
+
+
+@dataclass(frozen=True)
+class DatumStrength:
+    """How well the reference points fix the ship frame's rotation (:func:`datum_strength`).
+
+    Attributes
+    ----------
+    rotation_sigma_rad : float
+        Sigma of the frame's rotation about its weakest axis, from the points' stated sigmas alone, rad.
+    axis : ndarray, shape (3,)
+        That axis (unit vector, ship frame).
+    lever_m : float
+        The points' RMS distance from that axis (through their weighted centroid), m.
+    """
+
+    rotation_sigma_rad: float
+    axis: Array
+    lever_m: float
+
+    def summary(self) -> dict[str, Any]:
+        """For ``summary.json``."""
+        return {"rotation_sigma_deg": float(np.degrees(self.rotation_sigma_rad)),
+                "weak_axis": [float(v) for v in self.axis], "lever_m": self.lever_m,
+                "warn_deg": float(np.degrees(DATUM_WARN_RAD))}
+
+
+def datum_strength(positions_m: ArrayLike, sigmas_m: ArrayLike) -> DatumStrength:
+    """The rotation of the frame that the reference points determine least, and its sigma.
+
+    A small rotation ``theta`` about a unit axis ``u`` through the centroid moves point ``p`` by
+    ``theta u x p``; with independent isotropic sigmas ``s_i`` the information on ``theta`` is ``u^T M u``
+    with ``M = sum (|p_i|^2 I - p_i p_i^T) / s_i^2``, the points' weighted inertia tensor. Its smallest
+    eigenvalue gives the weakest axis and ``sigma = 1 / sqrt(lambda_min)``. Points nearly on a line fix the
+    rotation about that line only through their small distances from it: 3 mm on points 10 cm off the line
+    leaves about 2 deg.
+    """
+    P = np.asarray(positions_m, dtype=np.float64).reshape(-1, 3)
+    w = 1.0 / np.asarray(sigmas_m, dtype=np.float64).reshape(-1) ** 2
+    if P.shape[0] != w.size or P.shape[0] < 2:
+        raise ParameterError("positions_m", f"need two or more points with one sigma each, got {P.shape[0]} and "
+                             f"{w.size}")
+    p = P - (w[:, None] * P).sum(axis=0) / w.sum()
+    M = sum(wi * (float(pi @ pi) * np.eye(3) - np.outer(pi, pi)) for wi, pi in zip(w, p, strict=True))
+    lam, vec = np.linalg.eigh(M)
+    u = vec[:, 0]
+    lever = float(np.sqrt(np.mean(np.sum(np.cross(p, u) ** 2, axis=1))))
+    sig = float(1.0 / np.sqrt(lam[0])) if lam[0] > 0 else float("inf")
+    return DatumStrength(sig, u, lever)
 
 
 def _known(distances: Sequence[KnownDistanceLike], names: Sequence[str]) -> list[KnownDistance]:
@@ -400,11 +461,19 @@ def orient_from_tracks(tracks: Mapping[str, Stream], models: Mapping[str, Camera
     stab = detect_camera_motion(uv[:, tie, :], res.models, res.poses, t[tie], camera_ids=ids,
                                 min_shift_px=options.min_shift_px)
     tri = triangulate(uv[:, tie, :], res.models, res.poses)
+    used = [rp for rp in reference_points if rp.name in named.names]
+    datum = datum_strength([rp.position_m for rp in used], [rp.sigma_m for rp in used]) if len(used) >= 2 else None
+    if datum is not None and datum.rotation_sigma_rad > DATUM_WARN_RAD:
+        ax = ", ".join(f"{v:+.2f}" for v in datum.axis)
+        log.warning("the reference points fix the ship frame's rotation about the axis (%s) to %.2f deg only (their "
+                    "sigmas over a lever of %.3f m): every camera pose and lean angle may be turned that much; "
+                    "measure a fixed LED farther from that axis", ax, np.degrees(datum.rotation_sigma_rad),
+                    datum.lever_m)
     return ExteriorResult(
         tuple(ids), res, named.names,
         {n: float(np.linalg.norm(res.points[i] - ref_xyz[i])) for i, n in enumerate(named.names)},
         t[tie], uv[:, tie, :], shifts, switch, tuple(rounds), stab, options.min_shift_px,
-        float(np.nanmedian(np.linalg.norm(tri.sigmas, axis=1))))
+        float(np.nanmedian(np.linalg.norm(tri.sigmas, axis=1))), datum)
 
 
 @dataclass(frozen=True)

@@ -137,8 +137,9 @@ def build_orientation_section(r: ReportInputs) -> Section | None:
     """Interior and exterior orientation: calibration, poses with precision, residuals, camera stability.
 
     Uses ``out/orientation.json``, ``summary["orientation"]`` (``stability``,
-    ``intrinsics``) and the streams ``residuals_<camera>``. The verdict fails if
-    a camera moved, else grades the reprojection RMS (ok up to 1 px, warn up to 2 px).
+    ``intrinsics``, ``datum``) and the streams ``residuals_<camera>``. The verdict fails if
+    a camera moved, else grades the reprojection RMS (ok up to 1 px, warn up to 2 px); a datum whose weakest
+    rotation is known to worse than its warning bound (0.2 deg) warns.
     """
     o = dict(r.orientation or {})
     so = r.summary.get("orientation") or {}
@@ -155,6 +156,15 @@ def build_orientation_section(r: ReportInputs) -> Section | None:
     if moved or so.get("any_camera_moved"):
         paras.append("CAMERA MOVED during the trial: " + (", ".join(moved) or "see table") + ". Its measurements "
                      "after the change are not trustworthy.")
+    datum = so.get("datum") or {}
+    weak = bool(datum) and float(datum.get("rotation_sigma_deg", 0.0)) > float(datum.get("warn_deg", np.inf))
+    if datum:
+        axis = ", ".join(f"{float(v):+.2f}" for v in datum.get("weak_axis", []))
+        paras.append(("WEAK DATUM: t" if weak else "T") + "he reference points fix the ship frame's rotation about "
+                     f"its weakest axis ({axis}) to {format_value(datum.get('rotation_sigma_deg'))} deg (their "
+                     f"stated sigmas over a lever of {format_value(datum.get('lever_m'))} m)"
+                     + ("; every pose and lean angle may be turned that much: measure a fixed LED farther from "
+                        "that axis." if weak else "."))
     tables = []
     if so.get("intrinsics"):
         tables.append(_interior_table(so["intrinsics"], (r.summary.get("interior") or {}).get("cameras") or {}))
@@ -166,7 +176,7 @@ def build_orientation_section(r: ReportInputs) -> Section | None:
     status = "fail" if moved or so.get("any_camera_moved") else grade(pick("reprojection_rms_px"), 1.0, 2.0)
     bridged, notes = bridged_checks(r, ("orientation", "triangulate"))
     return Section("Camera orientation", [*paras, *notes], tables, [fig] if fig else [],
-                   status=worst_status([status, *bridged]))
+                   status=worst_status([status, *bridged, "warn" if weak else "ok"]))
 
 
 def _alpha_gamma_figure(r: ReportInputs) -> Figure | None:
