@@ -153,3 +153,20 @@ def test_the_lead_in_is_left_out_of_the_fit(thesis_body, sea, rng):
     assert res.params["wn"] == pytest.approx(2.3, rel=0.01) and res.params["zeta"] == pytest.approx(0.95, rel=0.02)
     assert res.extra["n_fit"] == int(np.sum(~early)) and res.extra["lead_in_s"] == 10.0
     assert res.rmse == pytest.approx(NOISE_RAD, rel=0.1)
+
+
+def test_a_parameter_tied_to_an_undetermined_one_is_not_determined_either():
+    from trialproc.posture.identify import tied_to_undetermined
+
+    free = ("wn", "zeta", "ff_kp_frac", "delay_s", "K_I")
+    corr = np.eye(5)
+    corr[0, 3] = corr[3, 0] = -0.998  # the delay rides on wn's ridge
+    corr[4, 3] = corr[3, 4] = 0.995  # and K_I on the delay's: found on the second pass
+    corr[1, 0] = corr[0, 1] = 0.98  # zeta is only correlated, not tied
+    got = tied_to_undetermined(free, corr, {"wn": "standard deviation 6.23 exceeds 2.39: the data do not determine it",
+                                            "ff_kp_frac": "the fit does not depend on it (zero Jacobian column)"})
+    assert got == {"delay_s": "correlated with wn (-0.998), which the data do not determine: only a combination is "
+                              "determined",
+                   "K_I": "correlated with delay_s (+0.995), which the data do not determine: only a combination is "
+                          "determined"}
+    assert tied_to_undetermined(free, corr, {}) == {}

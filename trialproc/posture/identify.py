@@ -31,9 +31,11 @@ fractions without a reference to act on), when the scaled Jacobian is rank
 deficient in its direction, when it correlates with another beyond
 ``|rho| > 0.9999`` (only a combination is determined; a correlation of
 0.99 widens the marginal sigmas, which say so, and is listed in
-``extra["correlated"]``), or when its standard deviation exceeds its value (for a
+``extra["correlated"]``), when its standard deviation exceeds its value (for a
 parameter whose value may be 0, such as the delay, exceeds the larger of its
-value and :data:`RESOLUTION`). The covariance of the others is computed
+value and :data:`RESOLUTION`), or when it correlates beyond
+``|rho| > 0.99`` with a parameter not identifiable for one of those reasons
+(:func:`tied_to_undetermined`). The covariance of the others is computed
 without the not-identifiable directions.
 """
 
@@ -63,7 +65,8 @@ from .observers import (
 )
 from .simulate import SimulationResult, build_closed_loop, prepare_inputs, run_linear, simulate_posture
 
-__all__ = ["IdentificationResult", "identify_posture", "PARAMETERS", "RESOLUTION", "LEAD_IN_S", "CORR_WINDOW_S"]
+__all__ = ["IdentificationResult", "identify_posture", "PARAMETERS", "RESOLUTION", "LEAD_IN_S", "CORR_WINDOW_S",
+           "TIED_CORRELATION", "tied_to_undetermined"]
 
 log = logging.getLogger(__name__)
 Array = NDArray[np.float64]
@@ -465,6 +468,7 @@ def _result(
             reasons[k] = f"standard deviation {std[i]:.3g} exceeds {floor:.3g}: the data do not determine it"
     if sv.size and sv[-1] < 1e-8 * sv[0] and not reasons:
         reasons[free[int(np.nanargmax(std))]] = "the scaled Jacobian is rank deficient"
+    reasons.update(tied_to_undetermined(free, corr, reasons))
     v = model.values(res.x)
     design = model.design(v)
     obs = model.observer_design(v)
@@ -492,6 +496,36 @@ def _result(
                "n_fit": n, "corr_window_samples": window,
                "n_over_n_eff": {free[i]: float(q) for i, q in zip(keep, ratio, strict=True)}},
     )
+
+
+#: a parameter correlated beyond this with one the data do not determine is not determined either
+TIED_CORRELATION = 0.99
+
+
+def tied_to_undetermined(free: Sequence[str], corr: Array, reasons: Mapping[str, str]) -> dict[str, str]:
+    """Parameters tied (``|rho| >`` :data:`TIED_CORRELATION`) to one the data do not determine, with the reason.
+
+    Such a parameter moves with the undetermined one along a ridge of the cost: its own marginal sigma holds
+    only near the ridge's point the solver stopped at (on a synthetic 20 s trial the delay came back as
+    0.0000 +- 0.0023 s against a true 0.06 s, correlated -0.998 with an undetermined wn). Repeated until no
+    more are found; a zero Jacobian column (correlation 0) ties nothing.
+    """
+    out: dict[str, str] = {}
+    known = dict(reasons)
+    changed = True
+    while changed:
+        changed = False
+        for i, k in enumerate(free):
+            if k in known:
+                continue
+            ties = [(free[j], float(corr[i, j])) for j, m in enumerate(free)
+                    if m in known and j != i and abs(corr[i, j]) > TIED_CORRELATION]
+            if ties:
+                said = ", ".join(f"{m} ({c:+.3f})" for m, c in ties)
+                known[k] = out[k] = (f"correlated with {said}, which the data do not determine: only a combination "
+                                     "is determined")
+                changed = True
+    return out
 
 
 def _covariance(J: Array, r: Array, p_all: int, window: int) -> tuple[Array, Array]:
