@@ -86,7 +86,8 @@ def main() -> int:
                              capture_output=True, text=True)
         tag = " ".join(f"{k}={v}" for k, v in kw.items())
         if run.returncode != 0:
-            failed.append(f"seed {seed}: exit {run.returncode}: {run.stderr.strip().splitlines()[-1:]}")
+            said = run.stderr.strip().replace(str(WORK) + "/", "").splitlines()[-1:]  # trial folders by name only
+            failed.append(f"seed {seed}: exit {run.returncode}: {said}")
             print(f"  FAILED {tag}: {failed[-1]}", flush=True)
             continue
         r = judge(trial)
