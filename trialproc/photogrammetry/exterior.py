@@ -312,8 +312,8 @@ class ExteriorResult:
         }
 
 
-#: a datum whose weakest rotation is known to worse than this (rad, 0.2 deg) is warned about: the lean angles
-#: the report compares are good to about 0.1 deg when the datum is exact (docs/photogrammetry.md)
+#: a datum whose weakest rotation is known to worse than this (rad, 0.2 deg) is warned about: with an exact
+#: datum the video lean angle gamma is within 0.1 deg of the truth on average (tests/test_end_to_end.py)
 DATUM_WARN_RAD = float(np.radians(0.2))
 
 
