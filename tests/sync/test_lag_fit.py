@@ -156,6 +156,40 @@ def test_a_swaying_sensor_is_compared_across_its_sway_axis(rng: np.random.Genera
     assert abs(e) < 3 * s and abs(e) < 3e-3
 
 
+def _weak_pair(rng: np.random.Generator, scale: float) -> tuple[np.ndarray, ...]:
+    """A ship record at 100 Hz and an 18 s deck record 12.3 ms behind it, of a sea ``scale`` times the usual."""
+    sea = Sea(rng)
+    sea.amp *= scale
+    t_a = np.arange(2000) / FS
+    t_b = np.arange(100, 1900) / FS + 0.0037
+    return (t_a, sea(t_a) + rng.normal(0, 0.004, (t_a.size, 3)),
+            t_b, sea(t_b - 0.0123) + rng.normal(0, 0.006, (t_b.size, 3)))
+
+
+def test_a_noisy_reference_does_not_count_its_own_noise_as_information(rng: np.random.Generator) -> None:
+    """A sea half the usual: the reference's noise is a good part of its derivative, the lag's regressor.
+
+    Gauss-Newton's ``J^T J`` counts that noise's derivative as information on the lag; the cost's full
+    curvature takes it away again. Measured on 24 draws: z RMS 1.61 with ``J^T J``, 0.81 with the curvature
+    (on one 20 s synthetic trial of a slow, weak sea, 2.8 against 0.9 over 40 noise draws).
+    """
+    z = []
+    for _ in range(24):
+        t_a, a, t_b, b = _weak_pair(rng, 0.5)
+        f = fit_lag_drift(t_a, a, t_b, b, around_s=0.0123, rotate=True)
+        z.append((f.lag_s - 0.0123) / f.lag_sigma_s)
+    assert 0.5 < np.sqrt(np.mean(np.square(z))) < 1.3
+    assert np.max(np.abs(z)) < 3.5
+
+
+def test_a_lag_the_signal_cannot_time_is_refused() -> None:
+    """A sea a tenth the usual: the cost's curvature, the noise counted, has a direction of no minimum."""
+    t_a, a, t_b, b = _weak_pair(np.random.default_rng(2), 0.1)
+    with pytest.raises(SyncError, match="the cost has no minimum at the fitted lag once the reference's own noise "
+                                        "is counted"):
+        fit_lag_drift(t_a, a, t_b, b, around_s=0.0123, rotate=True)
+
+
 def test_a_short_record_keeps_the_rate_near_its_prior_with_that_sigma(rng: np.random.Generator) -> None:
     ship, deck = _pair(rng, ship_s=20.0)
     c = fit_clock_by_correlation(ship, deck, max_lag_s=3.0, approx_offset_s=-1.3)

@@ -28,7 +28,7 @@ Nothing here reads or writes files (:mod:`trialproc.io.sync_json` does).
 from __future__ import annotations
 
 import logging
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -595,13 +595,15 @@ class _Stretches:
 
 
 def _correlated_covariance(tb: NDArray[np.float64], r: NDArray[np.float64], J: NDArray[np.float64],
-                           window_s: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Covariance of a least-squares step ``-(J^T J)^-1 J^T r`` when the residual ``r`` is correlated in time.
+                           window_s: float, hessian: NDArray[np.float64] | None = None,
+                           ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Covariance of a least-squares solution ``H^-1 J^T r`` when the residual ``r`` is correlated in time.
 
     ``r`` (n, m) and ``J`` (n, m, p) at the device instants ``tb``, which may have gaps. The residual's
     auto- and cross-covariances between components are estimated per lag up to ``window_s`` (a Bartlett
     taper), each multiplied by the regressor's own lagged products (known exactly): the variance of the
-    score ``sum J r`` for a stationary residual. Returns it and the one independent residuals would give.
+    score ``sum J r`` for a stationary residual. ``H`` is the cost's curvature (``hessian``, default the
+    Gauss-Newton ``J^T J``). Returns the covariance and the one independent residuals would give.
     """
     dt = float(np.median(np.diff(tb)))
     k_of = np.rint((tb - tb[0]) / dt).astype(np.int64)
@@ -628,16 +630,17 @@ def _correlated_covariance(tb: NDArray[np.float64], r: NDArray[np.float64], J: N
     for k in range(1, K + 1):
         Tk = term(k)
         B += (1.0 - k / (K + 1.0)) * (Tk + Tk.T)
-    Ai = np.linalg.inv(A)
+    Ai = np.linalg.inv(A if hessian is None else hessian)
     return Ai @ B @ Ai, Ai @ T0 @ Ai
 
 
-def _block_scatter(t: NDArray[np.float64], tm: float, r: NDArray[np.float64], g: NDArray[np.float64], n_blocks: int,
-                   window_s: float, n_lag: int) -> float:
+def _block_scatter(t: NDArray[np.float64], tm: float, r: NDArray[np.float64], g: NDArray[np.float64],
+                   curv: NDArray[np.float64], n_blocks: int, window_s: float, n_lag: int) -> float:
     """How much more the lag scatters between contiguous blocks of the record than their sigmas say.
 
-    Each block's lag (one least-squares step from the whole record's solution, ``g`` the lag's column of the
-    Jacobian) against a line through them (a constant when the drift is held): the reduced chi-square
+    Each block's lag (one Newton step from the whole record's solution, ``g`` the lag's column of the
+    Jacobian, ``curv`` the cost's curvature in the lag per sample and component) against a line through
+    them (a constant when the drift is held): the reduced chi-square
     (Birge ratio) of that fit, each block with its own correlated-residual variance. Near 1 when the
     covariance model holds; above it when the residual holds more than it sees (it then widens the sigma).
     """
@@ -647,10 +650,10 @@ def _block_scatter(t: NDArray[np.float64], tm: float, r: NDArray[np.float64], g:
     d, w, tk = [], [], []
     for i0, i1 in zip(edges[:-1], edges[1:], strict=True):
         gb, rb = g[i0:i1], r[i0:i1]
-        a = float(np.sum(gb * gb))
+        a = float(np.sum(curv[i0:i1]))
         if i1 - i0 < 32 or a <= 0:
             return 1.0
-        var = _correlated_covariance(t[i0:i1], rb, gb[:, :, None], window_s)[0][0, 0]
+        var = _correlated_covariance(t[i0:i1], rb, gb[:, :, None], window_s, np.array([[a]]))[0][0, 0]
         d.append(-float(np.sum(gb * rb)) / a)
         w.append(1.0 / max(float(var), 1e-300))
         tk.append(float(np.mean(t[i0:i1])) - tm)
@@ -668,6 +671,38 @@ def _small_rotation(w: NDArray[np.float64]) -> NDArray[np.float64]:
     out: NDArray[np.float64] = np.eye(3) + K
     if th >= 1e-12:
         out = np.eye(3) + np.sin(th) / th * K + (1 - np.cos(th)) / th**2 * (K @ K)
+    return out
+
+
+#: the finite-difference step of the cost's curvature, in reference samples of lag (and its drift's equivalent)
+CURVATURE_STEP = 0.05
+#: the finite-difference step of the curvature in the rotation between the mounts, rad
+CURVATURE_STEP_RAD = 1e-4
+
+
+def _curvature(score: Callable[[NDArray[np.float64], NDArray[np.float64]], NDArray[np.float64]],
+               p: NDArray[np.float64], n_par: int, n_lag: int, steps: tuple[float, float]) -> NDArray[np.float64]:
+    """The cost's full curvature (Hessian) from central differences of its gradient ``score(p, w)``.
+
+    ``p`` holds the lag and the drift (the first ``n_lag`` of them fitted), ``w`` the small rotation
+    after the fitted one. Gauss-Newton's ``J^T J`` leaves out the residual times the model's second
+    derivative; when the reference record is noisy that term is not small: the noise's own derivative
+    adds to ``J^T J`` as if it were information on the lag (its expected share is the noise's
+    derivative power, which the left-out term takes away again). The curvature is symmetrised.
+    """
+    H = np.empty((n_par, n_par))
+    for k in range(n_par):
+        h = steps[k] if k < n_lag else CURVATURE_STEP_RAD
+        sides = []
+        for sign in (1.0, -1.0):
+            q, w = p.copy(), np.zeros(3)
+            if k < n_lag:
+                q[k] += sign * h
+            else:
+                w[k - n_lag] = sign * h
+            sides.append(score(q, w))
+        H[:, k] = (sides[0] - sides[1]) / (2.0 * h)
+    out: NDArray[np.float64] = 0.5 * (H + H.T)
     return out
 
 
@@ -731,7 +766,10 @@ def fit_lag_drift(
       ``correlation_window_s``): a residual that is not white noise (the
       sway of a person carrying the sensor, the low-passed noise of ``a``)
       holds fewer independent samples than it has. It is never below the
-      independent-residual one.
+      independent-residual one. Its curvature is the cost's full one
+      (:func:`_curvature`), not Gauss-Newton's ``J^T J``: the derivative of
+      a noisy reference is the lag's regressor, and its noise would count as
+      information. A cost with no minimum there is refused.
     * The drift (the clocks' rate difference) has a prior ``N(0,
       drift_sigma^2)`` (default :data:`HELD_RATE_SIGMA`): a short record
       that says little about it leaves it near 0 with about that sigma, a
@@ -742,7 +780,8 @@ def fit_lag_drift(
     ParameterError
         Mismatched shapes, times not increasing, a bad option.
     SyncError
-        Fewer than 64 device samples whose partner lies on a good stretch of a.
+        Fewer than 64 device samples whose partner lies on a good stretch of a; a lag the signal cannot time
+        (the search or the fit at an edge, no settled lag, a curvature with no minimum).
     """
     ta, ya = check_finite("t_a", t_a), check_finite("y_a", y_a)
     tb, yb = check_finite("t_b", t_b), check_finite("y_b", y_b)
@@ -856,14 +895,26 @@ def fit_lag_drift(
         raise SyncError("lag fit: the least-squares lag did not settle (the signal holds too little to time it)")
     p = p[:2]
     r, J = jacobian(p, R, t, tm, yd, keep, X, Xp)
+
+    def score(q: NDArray[np.float64], w: NDArray[np.float64]) -> NDArray[np.float64]:
+        rq, Jq = jacobian(q, R @ _small_rotation(w) if rotate else R, t, tm, yd, keep, X, Xp)
+        out: NDArray[np.float64] = np.einsum("tcp,tc->p", Jq, rq)
+        return out
+
+    H = _curvature(score, p, J.shape[2], n_lag, (CURVATURE_STEP * dt_a, CURVATURE_STEP * dt_a / max(half, dt_a)))
+    if not (np.all(np.isfinite(H)) and np.all(np.linalg.eigvalsh(H) > 0)):
+        raise SyncError("lag fit: the cost has no minimum at the fitted lag once the reference's own noise is "
+                        "counted (the signal holds too little to time it)")
+    # the lag's curvature per sample: the Gauss-Newton part and the residual times the model's second derivative
+    lag_curv = J[:, :, 0] ** 2 - r * detrend(a(t - p[0] - p[1] * (t - tm), 2) @ R.T @ keep, X, Xp)
     f = yd - r
     n_par = 2 * yd.shape[1] + J.shape[2]
     r = r * np.sqrt(r.size / max(r.size - n_par, 1))
-    cov_c, cov_w = _correlated_covariance(t, r, J, correlation_window_s)
+    cov_c, cov_w = _correlated_covariance(t, r, J, correlation_window_s, H)
     sd = np.sqrt(np.maximum(np.diag(cov_c), np.diag(cov_w)))
     dc = np.sqrt(np.maximum(np.diag(cov_c), 1e-300))
     cov_data = cov_c / np.outer(dc, dc) * np.outer(sd, sd)
-    birge = _block_scatter(t, tm, r, J[:, :, 0], n_blocks, correlation_window_s, n_lag)
+    birge = _block_scatter(t, tm, r, J[:, :, 0], lag_curv, n_blocks, correlation_window_s, n_lag)
     cov_data = cov_data * max(birge, 1.0)
     inflation = float(cov_data[0, 0] / cov_w[0, 0])
     if fit_drift:
