@@ -96,10 +96,11 @@ def test(rest: list[str]) -> int:
 
 #: the inputs `bench all` writes once (bench/_work/, kept between runs) before the timed benchmarks
 BENCH_PREPARE: tuple[tuple[str, ...], ...] = (
-    ("bench_video", "--prepare", "--durations", "30", "90"),
-    ("bench_end_to_end", "--prepare", "--duration", "30"),
+    ("bench_video", "--prepare", "--durations", "30"),
+    ("bench_end_to_end", "--prepare", "--duration", "90"),
 )
-#: what `bench all` runs: every benchmark, at least 3 alternated rounds, the settings its README row states
+#: what `bench all` runs: every benchmark through the harness, alternated rounds (3 or more; 2 of the 90 s trial), the
+#: settings its README row states
 BENCH_ALL: tuple[tuple[str, ...], ...] = (
     ("bench_posture", "--rounds", "5"),
     ("bench_bundle", "--rounds", "5"),
@@ -112,8 +113,9 @@ BENCH_ALL: tuple[tuple[str, ...], ...] = (
     ("report", "--rounds", "3"),
     ("sync_accuracy", "--seeds", "3", "5", "7", "11", "13", "17"),
     ("bench_campaign", "--rounds", "3", "--trials", "2", "--duration", "20"),
-    ("bench_video", "--rounds", "3", "--durations", "30", "90"),
-    ("bench_end_to_end", "--rounds", "3", "--duration", "30"),
+    ("bench_video", "--rounds", "3", "--durations", "30"),
+    # the 90 s LED stage, both layouts, inside the 90 s end-to-end runs: 2 rounds keep `bench all` near 20 minutes
+    ("bench_end_to_end", "--rounds", "2", "--duration", "90", "--jobs", "3"),
 )
 
 

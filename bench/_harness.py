@@ -45,7 +45,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
-__all__ = ["Run", "Case", "call", "command", "commands", "alternate", "Stats", "Report", "machine", "options",
+__all__ = ["Run", "Case", "call", "command", "commands", "stages", "alternate", "Stats", "Report", "machine", "options",
            "fmt_ratio", "fmt_ratios", "fmt_s", "pinned", "RESULTS"]
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -167,6 +167,26 @@ def commands(name: str, argvs: Sequence[Sequence[str]], *, concurrent: bool = Fa
         if parse:
             extra.update(parse("".join(d[2] for d in done)))
         return Run(wall, sum(d[0] for d in done), max(d[1] for d in done), extra)
+
+    return Case(name, run)
+
+
+def stages(name: str, parts: Sequence[Case]) -> Case:
+    """Cases run one after another as one case (a peer's work in parts of different layouts).
+
+    Wall and CPU time are summed, peak RSS is the largest part's; each part's
+    wall time is in the run's extras as ``"<part name> wall_s"``, beside the
+    parts' own extras.
+    """
+
+    def run() -> Run:
+        runs = [(c.name, c.run()) for c in parts]
+        extra: dict[str, float] = {}
+        for n, r in runs:
+            extra.update(r.extra)
+            extra[f"{n} wall_s"] = r.wall_s
+        return Run(sum(r.wall_s for _, r in runs), sum(r.cpu_s for _, r in runs),
+                   max(r.peak_rss_mb for _, r in runs), extra)
 
     return Case(name, run)
 

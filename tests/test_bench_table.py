@@ -113,6 +113,17 @@ def test_commands_count_every_process() -> None:
     assert at_once.cpu_s >= 0.1 and not at_once.extra
 
 
+def test_stages_sum_their_parts_and_time_each() -> None:
+    py = [sys.executable, "-c"]
+    burn = "import time\nt = time.process_time()\nwhile time.process_time() - t < 0.05: pass\nprint('x 0.25')"
+    case = h.stages("peer", [h.commands("at once", [[*py, burn], [*py, burn]], concurrent=True),
+                             h.commands("after", [[*py, burn]], parse=lambda out: {"printed": float(out.count("x"))})])
+    run = case.run()
+    assert run.wall_s == pytest.approx(run.extra["at once wall_s"] + run.extra["after wall_s"])
+    assert run.extra["after wall_s"] > 0.04 and run.extra["printed"] == 1.0
+    assert run.cpu_s >= 0.15 and run.peak_rss_mb > 1.0
+
+
 def test_a_failing_command_names_itself() -> None:
     case = h.command("fails", [sys.executable, "-c", "import sys; sys.stderr.write('broken input'); sys.exit(3)"])
     with pytest.raises(RuntimeError, match="fails: .* exited 3: broken input"):

@@ -133,6 +133,8 @@ def test_bad_configs_name_the_parameter():
         SynthConfig(duration_s=5)
     with pytest.raises(ParameterError, match=r"field_orders: must be one of 'tff', 'bff'"):
         SynthConfig(field_orders=("tff", "xyz", "bff"))
+    with pytest.raises(ParameterError, match=r"h264_crf: must be 0-51 \(x264's constant rate factor\), got 52"):
+        SynthConfig(h264_crf=52)
 
 
 def test_a_camera_that_cannot_see_the_volume_is_refused():

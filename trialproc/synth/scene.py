@@ -74,6 +74,9 @@ class SynthConfig:
     video_codec : {"mjpeg", "h264"}
     field_orders : tuple of {"tff", "bff"}
         Field order of each camera.
+    h264_crf : int
+        x264's constant rate factor of every H.264 file (0-51; 14 gives about 25 Mbit/s at 1080i with the
+        default pixel noise, the top of AVCHD's range; 18 about 10 Mbit/s).
     """
 
     seed: int = 1
@@ -94,6 +97,7 @@ class SynthConfig:
     field_orders: tuple[str, ...] = ("tff", "bff", "tff")
     pixel_noise: float = 1.2
     jpeg_quality: int = 80
+    h264_crf: int = 14
     calibration_views: int = 14
     imu_rate_hz: float = 100.0
     ship_imu_position_m: tuple[float, float, float] = (1.1, 0.35, DECK_Z)
@@ -116,6 +120,8 @@ class SynthConfig:
         for k in ("ship_format", "person_format"):
             check_option(k, getattr(self, k), ("ascii", "mtb", "mcap"))
         check_option("video_codec", self.video_codec, ("mjpeg", "h264"))
+        if not 0 <= self.h264_crf <= 51:
+            raise ParameterError("h264_crf", f"must be 0-51 (x264's constant rate factor), got {self.h264_crf}")
         for fo in self.field_orders:
             check_option("field_orders", fo, ("tff", "bff"))
         if len(self.field_orders) != len(self.camera_rig):

@@ -224,7 +224,7 @@ def _write_video(path: Path, frames: Iterator[NDArray[np.uint8]], cfg: Any, cam:
     from ..io.video import write_video_h264, write_video_mjpeg
 
     if cfg.video_codec == "h264":
-        write_video_h264(path, frames, fps=cam.frame_rate, field_order=cam.field_order)
+        write_video_h264(path, frames, fps=cam.frame_rate, field_order=cam.field_order, crf=cfg.h264_crf)
     else:
         write_video_mjpeg(path, frames, fps=cam.frame_rate, quality=cfg.jpeg_quality)
 
