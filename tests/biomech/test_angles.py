@@ -117,6 +117,25 @@ def test_noise_free_angles_match_truth(facing: str) -> None:
     assert res.n == len(s["t"]) and res.rms < 1e-9 and res.max_abs < 1e-9
 
 
+@pytest.mark.parametrize("facing", ["starboard", "aft"])
+def test_gamma_sigma_covers_the_error_of_noisy_points(facing: str) -> None:
+    """Points with 1, 2 and 3 mm of noise on x, y, z: the stated sigma is the spread of gamma's error."""
+    s = _scene(facing, roll_amp=0.0)
+    rng = np.random.default_rng(11)
+    sig = np.broadcast_to([1e-3, 2e-3, 3e-3], s["led"].shape)
+    g = gamma_from_led(s["led"] + rng.normal(size=s["led"].shape) * sig, ANKLE, facing=facing, t=s["t"],
+                       sigma_m=np.asarray(sig))
+    z = (g.column("gamma") - s["gamma"]) / g.column("gamma_sigma")
+    assert 0.95 < np.sqrt(np.mean(z**2)) < 1.05
+    # upright, only the point's error along the lean direction (where the subject faces) counts: y (2 mm)
+    # for a port/starboard facing, x (1 mm) fore/aft
+    along = 2e-3 if facing == "starboard" else 1e-3
+    upright = np.abs(s["gamma"]) < 1e-3
+    assert np.median(g.column("gamma_sigma")[upright]) == pytest.approx(along / L_LED, rel=0.01)
+    with pytest.raises(ParameterError, match=r"sigma_m: must be >= 0 and finite"):
+        gamma_from_led(s["led"], ANKLE, facing=facing, t=s["t"], sigma_m=-np.asarray(sig))
+
+
 def test_out_of_plane_lean_from_both_sensors_and_pendulum_flag() -> None:
     s = _scene("port", roll_amp=0.0, out_amp=np.deg2rad(3.0))
     g = gamma_from_led(s["led"], ANKLE, facing="port", t=s["t"])

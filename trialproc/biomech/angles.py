@@ -147,6 +147,7 @@ def gamma_from_led(
     facing: str,
     deck_normal: Sequence[float] = (0.0, 0.0, 1.0),
     t: NDArray[np.float64] | None = None,
+    sigma_m: NDArray[np.float64] | None = None,
 ) -> Stream:
     """Lean from the deck normal, gamma, of the ankle -> LED (or CoM) line.
 
@@ -164,6 +165,9 @@ def gamma_from_led(
         Deck normal in the ship frame (a flat deck is +z).
     t : ndarray, shape (n,), optional
         Time (s) for an array input; default the sample index.
+    sigma_m : ndarray, shape (n, 3), optional
+        1-sigma of each point per ship axis, m (the triangulation's
+        ``sigma_x``, ``sigma_y``, ``sigma_z``): gamma's own sigma is added.
 
     Returns
     -------
@@ -172,13 +176,16 @@ def gamma_from_led(
         ``inplane_m``, ``oop_m``, ``height_m`` (m: components of
         ankle -> point along the lean direction ``d``, the sway axis ``a`` and
         the deck normal ``n``; ``oop_m`` is Figure 5.18's out-of-plane CoM
-        component).
+        component); with ``sigma_m``, ``gamma_sigma`` (rad).
 
     Notes
     -----
     With ``p = point - ankle`` and the basis ``(d, a, n)`` of
     :func:`sway_basis`: ``gamma = atan2(p.d, p.n)`` (eq. 4.1, sign of the
     module notes) and ``out_of_plane = atan2(p.a, hypot(p.d, p.n))``.
+    gamma's gradient in the point is ``(p.n d - p.d n) / (p.d^2 + p.n^2)``;
+    its sigma takes the point's axes as independent. The ankle is a given
+    position (no sigma): an error of it is a constant offset of gamma.
     """
     p, tt, source = _points_and_time(led_ship, t)
     ankle = check_finite("ankle_m", check_shape("ankle_m", ankle_m, (3,)))
@@ -189,10 +196,17 @@ def gamma_from_led(
     inplane, oop, h = r @ d_lean, r @ a, r @ n
     gamma = np.arctan2(inplane, h)
     out = np.arctan2(oop, np.hypot(inplane, h))
+    cols = {"gamma": gamma, "out_of_plane": out, "inplane_m": inplane, "oop_m": oop, "height_m": h}
+    units = {"gamma": "rad", "out_of_plane": "rad", "inplane_m": "m", "oop_m": "m", "height_m": "m"}
+    if sigma_m is not None:
+        sig = check_shape("sigma_m", sigma_m, (p.shape[0], 3))
+        if np.any(sig < 0) or np.isinf(sig).any():
+            raise ParameterError("sigma_m", "must be >= 0 and finite (NaN for an unknown sigma)")
+        grad = (h[:, None] * d_lean - inplane[:, None] * n) / (inplane**2 + h**2)[:, None]
+        cols["gamma_sigma"] = np.sqrt(np.sum((grad * sig) ** 2, axis=1))
+        units["gamma_sigma"] = "rad"
     return Stream.from_arrays(
-        tt,
-        {"gamma": gamma, "out_of_plane": out, "inplane_m": inplane, "oop_m": oop, "height_m": h},
-        {"gamma": "rad", "out_of_plane": "rad", "inplane_m": "m", "oop_m": "m", "height_m": "m"},
+        tt, cols, units,
         frame="ship",
         source=f"gamma_from_led({source})",
         meta={"facing": facing, "deck_normal": [float(v) for v in n], "ankle_m": [float(v) for v in ankle]},
@@ -630,7 +644,11 @@ def measure_body_angles(
     if sel.sum() < min_led_points:
         return BodyAngles(facing, phi, alpha, n_led_points=0, bridged_share=shares)
     led = led_points.replace(data=led_points.data[sel])
-    gamma = gamma_from_led(led.select(["x", "y", "z"]), tuple(float(v) for v in ankle), facing=facing)
+    sig_cols = ("sigma_x", "sigma_y", "sigma_z")
+    sigma = (np.stack([led.column(c) for c in sig_cols], axis=1)
+             if all(c in led.data.columns for c in sig_cols) else None)
+    gamma = gamma_from_led(led.select(["x", "y", "z"]), tuple(float(v) for v in ankle), facing=facing,
+                           sigma_m=sigma)
     gamma = gamma.replace(source="angles:gamma")
     # the LED is worn off the sway plane (on the hip, towards the cameras): its constant out-of-plane
     # angle is where it sits, only a change of it is a lean out of the plane

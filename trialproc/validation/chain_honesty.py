@@ -26,8 +26,10 @@ intrinsics fx/fy/cx/cy/k*  the interior calibration's ``sigmas``
 LED position 3-D           the switch and sync LEDs (fixed in the ship) and the
                            wand (its path from the truth configuration), per
                            axis against the triangulation's ``sigma_*``
-gamma, alpha               the angle streams against the true sway (no sigma
-                           stated: error only)
+gamma, alpha               the angle streams against the true sway, one row
+                           per second, against the stream's ``<angle>_sigma``
+                           column where it has one (gamma's, from the
+                           triangulated LED's sigmas)
 wn, zeta, delay_s, ff_*    the identification's parameters against the
                            subject's true controller
 CoM above ankle            the static capture's estimate against the body the
@@ -175,10 +177,14 @@ def _angle_rows(out: Path, truth: Path) -> list[Row]:
         s = read_stream(p)
         inside = (s.t >= sway.t[0]) & (s.t <= sway.t[-1])
         e = s.column(col)[inside] - np.interp(s.t[inside], sway.t, sway.column(col))
-        e = e[np.isfinite(e)]
+        sig = (s.column(f"{col}_sigma")[inside] if f"{col}_sigma" in s.data.columns
+               else np.full(e.shape, np.nan))
+        ok = np.isfinite(e)
+        e, sig = e[ok], sig[ok]
         # one row per second of record: the samples of a second are not independent
         step = max(1, int(round(1.0 / max(float(np.median(np.diff(s.t))), 1e-6))))
-        rows += [(f"{col} (rad)", float(v), None) for v in e[::step]]
+        rows += [(f"{col} (rad)", float(v), float(g) if np.isfinite(g) else None)
+                 for v, g in zip(e[::step], sig[::step], strict=True)]
     return rows
 
 
