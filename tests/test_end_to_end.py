@@ -77,26 +77,31 @@ def test_clocks_match_the_truth(processed):
 
 
 def test_camera_poses_match_the_truth(processed):
+    """Centres and rotations within 3 times their stated sigma (and 5 cm, 1 deg).
+
+    The frame is the surveyed one: three reference LEDs at 3 mm each fix its rotation to about 0.28 deg on
+    this trial (``summary.orientation.datum``), and the manifest's survey holds errors of that size, so a
+    camera 3 m from them is placed to about 1.5 cm and turned to about 0.3 deg, and says so.
+    """
     est = json.loads((processed / "out" / "orientation.json").read_text())["cameras"]
     true = _truth_json(processed, "cameras.json")["cameras"]
     for cam, c in true.items():
         dp = np.subtract(est[cam]["position_m"], c["position_m"])
         R = np.asarray(est[cam]["R_ship_from_camera"]).T @ np.asarray(c["R_ship_from_camera"])
         angle = np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1)))
-        assert np.linalg.norm(dp) < 0.03, (cam, dp)
-        assert angle < 0.4, (cam, angle)
+        sigma = np.degrees(np.linalg.norm(est[cam]["rotation_sigma_rad"]))
+        sigma_m = float(np.linalg.norm(est[cam]["position_sigma_m"]))
+        assert np.linalg.norm(dp) < min(3 * sigma_m, 0.05), (cam, dp, sigma_m)
+        assert angle < min(3 * sigma, 1.0), (cam, angle, sigma)
     summary = json.loads((processed / "out" / "summary.json").read_text())["orientation"]
     assert summary["any_camera_moved"] is False  # the synthetic rig is rigid
     assert summary["reprojection_rms_px"] < 0.5
 
 
 #: every estimate with a stated sigma (trialproc.validation.chain_honesty), judged against the truth
-HONEST = ("clock offset camera (s)", "clock offset person (s)",
-          pytest.param("camera position (m)", marks=pytest.mark.xfail(
-              strict=True, reason="issue 15, open: the camera centres' sigmas are about half their error on this "
-                                  "trial (z RMS 2.2, error 4.4 mm), though the rotations' hold (z RMS 0.6)")),
-          "camera rotation (rad)", "focal length (px)", "principal point (px)", "LED position 3-D, fixed (m)",
-          "LED position 3-D, wand (m)", "wn", "zeta", "delay_s")
+HONEST = ("clock offset camera (s)", "clock offset person (s)", "camera position (m)", "camera rotation (rad)",
+          "focal length (px)", "principal point (px)", "LED position 3-D, fixed (m)", "LED position 3-D, wand (m)",
+          "gamma (rad)", "wn", "zeta", "delay_s")
 
 
 @pytest.fixture(scope="module")

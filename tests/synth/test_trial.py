@@ -144,3 +144,22 @@ def test_a_camera_that_cannot_see_the_volume_is_refused():
     rig = (CAMERA_RIG[0], ((4.1, -2.2, 2.9), (8.0, -6.0, 2.9)), CAMERA_RIG[2])  # camera 2 looks away
     with pytest.raises(ParameterError, match=r"camera_rig\[1\]: camera 2 at .* sees only 0 of 11 points"):
         generate_trial(SynthConfig(duration_s=16.0, width=320, height=240, camera_rig=rig))
+
+
+def test_the_manifest_holds_the_survey_as_measured_not_the_truth(synthetic_trial):
+    from trialproc.synth.scene import wand_home
+    from trialproc.synth.write import DISTANCE_SIGMA_M, SURVEY_SIGMA_M, surveyed
+
+    m = load_manifest(synthetic_trial)
+    truth = json.loads((synthetic_trial / "truth" / "config.json").read_text())
+    ref = {r.name: np.asarray(r.position_m) for r in m.reference_points}
+    assert all(r.sigma_m == SURVEY_SIGMA_M for r in m.reference_points)
+    assert not np.allclose(ref["switch"], truth["switch_led_m"])  # tape and level are not exact
+    z = []
+    for seed in range(40):  # the errors are drawn with the sigmas the manifest states
+        c = SynthConfig(seed=seed)
+        s = surveyed(c)
+        for name, true in (("switch", c.switch_led_m), ("sync", c.sync_led_m), ("wand_home", wand_home(c))):
+            z += list((s[name] - np.asarray(true)) / SURVEY_SIGMA_M)
+        z.append((s["sync_switch_m"] - np.linalg.norm(np.subtract(c.sync_led_m, c.switch_led_m))) / DISTANCE_SIGMA_M)
+    assert 0.85 < float(np.sqrt(np.mean(np.square(z)))) < 1.15 and max(map(abs, z)) < 4.5

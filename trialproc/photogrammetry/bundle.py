@@ -538,18 +538,22 @@ def _finish(pb: rs.Problem, state: rs.State, models: Sequence[CameraModel], ok: 
     R, t, q, X = state
     lin = rs.linearise(pb, state)
     r = lin.r
-    H, g, V, gL, W = rs.normal_equations(pb, state, pb.w / pb.sigma_px**2, lin)
     n_local = int((np.bincount(pb.pt, weights=pb.w, minlength=npt)[pb.lidx >= 0] >= 2).sum())
     n_priors = int(np.isfinite(pb.q_sigma[pb.gidx[:, 6:] >= 0]).sum())
     n_obs = 2 * int(pb.w.sum()) + len(pb.dists) + 3 * len(pb.refs) + n_priors
     dof = n_obs - pb.n_global - 3 * n_local
-    chi2 = float(np.sum(pb.w[:, None] * r**2)) / pb.sigma_px**2 + rs.prior_cost(pb, q, X)
+    chi2_img = float(np.sum(pb.w[:, None] * r**2)) / pb.sigma_px**2
+    chi2 = chi2_img + rs.prior_cost(pb, q, X)
     s0_unit = float(np.sqrt(chi2 / dof)) if dof > 0 else float("nan")
-    vf = s0_unit**2 if dof > 0 else 1.0
+    # two variance components: the images' factor from their own residuals (nearly all the redundancy is
+    # theirs), the priors (known distances, reference points, interior calibration) at the sigmas stated for
+    # them. One factor for all would shrink the survey's millimetres with the images' small residuals.
+    vf_img = chi2_img / max(dof, 1) if dof > 0 and chi2_img > 0 else 1.0
+    H, g, V, gL, W = rs.normal_equations(pb, state, pb.w / (pb.sigma_px**2 * vf_img), lin)
     Vinv, _ = rs.inv3(rs.regular(V))
     S, WVi = rs.schur(H, W, Vinv)
     S, _, elim = rs.eliminate_groups(pb, H, S, np.zeros(pb.n_global))
-    cov_G = np.asarray(np.linalg.pinv(S) * vf if S.size else np.zeros((0, 0)), dtype=np.float64)
+    cov_G = np.asarray(np.linalg.pinv(S) if S.size else np.zeros((0, 0)), dtype=np.float64)
     infl = serial_inflation(pb, r, nc)
     if cov_G.size:  # each camera's parameters widened by its own factor (a congruence: stays a covariance)
         d = np.ones(cov_G.shape[0])
@@ -560,9 +564,9 @@ def _finish(pb: rs.Problem, state: rs.State, models: Sequence[CameraModel], ok: 
     pcov = np.full((npt, 3, 3), np.nan)
     lo = np.flatnonzero(pb.lidx >= 0)
     li = pb.lidx[lo]
-    pcov[lo] = (Vinv[li] + WVi[li].transpose(0, 2, 1) @ (cov_G / vf) @ WVi[li]) * vf
+    pcov[lo] = Vinv[li] + WVi[li].transpose(0, 2, 1) @ cov_G @ WVi[li]
     for idx, Ginv, GiHgp in elim:  # distance-tied points: their block plus the camera part
-        full = (Ginv + GiHgp @ (cov_G / vf) @ GiHgp.transpose(0, 2, 1)) * vf
+        full = Ginv + GiHgp @ cov_G @ GiHgp.transpose(0, 2, 1)
         for k in range(idx.shape[1] // 3):
             js = np.searchsorted(pb.pidx_sorted_cols, idx[:, 3 * k])
             pcov[pb.pidx_sorted_pts[js]] = full[:, 3 * k : 3 * k + 3, 3 * k : 3 * k + 3]

@@ -173,7 +173,10 @@ def wand_path(t: Array, t0: float, t1: float, centre: Array, half_extent: Array)
     filling the box ``centre +- half_extent`` until ``t1`` (the home spot is where the sweep starts)."""
     u = np.clip((np.asarray(t, dtype=np.float64) - t0 - WAND_HOLD_S) / (t1 - t0 - WAND_HOLD_S), 0.0, 1.0)
     ph = 2 * np.pi * u
-    pos: Array = centre[None] + half_extent[None] * np.c_[np.sin(ph), np.sin(2 * ph + 0.6), np.sin(3 * ph + 1.3)]
+    # the sweep starts (home) at the bottom of the box, well off the line of the switch and sync LEDs: the
+    # three reference points then fix the frame's rotation to about 0.25 deg with 3 mm each (10 cm off
+    # that line, the home of an earlier sweep left 2 deg about it)
+    pos: Array = centre[None] + half_extent[None] * np.c_[np.sin(ph), np.sin(2 * ph + 0.6), -np.cos(3 * ph)]
     return pos
 
 

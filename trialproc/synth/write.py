@@ -32,7 +32,7 @@ from ..photogrammetry.camera import CameraModel, describe_model
 from ..progress import ProgressFn, report
 from ..types import Stream
 from .render import Background, FieldRenderer, render_chessboard, render_video
-from .scene import wand_home
+from .scene import SynthConfig, wand_home
 from .trial import CameraTruth, SynthTrial, camera_scenes
 
 __all__ = ["write_trial", "chessboard_views"]
@@ -44,9 +44,28 @@ def _toml_vec(v: Any) -> str:
     return "[" + ", ".join(repr(float(x)) for x in v) + "]"
 
 
+#: what the manifest says of the survey on board: fixed LEDs by tape and level, the known distance by rule, m
+SURVEY_SIGMA_M = 0.003
+DISTANCE_SIGMA_M = 0.0005
+
+
+def surveyed(c: SynthConfig) -> dict[str, Any]:
+    """The fixed LEDs' positions and their known distance as measured on board: the truth plus errors drawn with
+    the sigmas the manifest states (:data:`SURVEY_SIGMA_M`, :data:`DISTANCE_SIGMA_M`; a stream of the seed's own,
+    so the rest of the trial does not change with them). The truth stays in ``truth/config.json``."""
+    rng = np.random.default_rng([c.seed, 11])
+    true = {"switch": np.asarray(c.switch_led_m, float), "sync": np.asarray(c.sync_led_m, float),
+            "wand_home": np.round(wand_home(c), 6)}
+    out: dict[str, Any] = {k: np.round(v + rng.normal(scale=SURVEY_SIGMA_M, size=3), 6) for k, v in true.items()}
+    out["sync_switch_m"] = round(float(np.linalg.norm(true["sync"] - true["switch"]))
+                                 + float(rng.normal(scale=DISTANCE_SIGMA_M)), 6)
+    return out
+
+
 def _manifest(trial: SynthTrial, files: dict[str, Any]) -> str:
     c = trial.config
     g = trial.geometry
+    m = surveyed(c)
     lines = [
         "# Synthetic sea trial written by trialproc synth; its truth is in truth/.",
         "[trial]",
@@ -85,15 +104,16 @@ def _manifest(trial: SynthTrial, files: dict[str, Any]) -> str:
                   f'calibration_media = "{files[cam.id + "_calib"]}"']
     lines += ["", "[sync]", 'reference = "ship"', 'led_events = "auto"', 'switch_event = "auto"', "",
               "[orientation]",
+              "# measured on board: the distance by rule, the fixed LEDs by tape and level (truth/ has the true ones)",
               "known_distances = [{ between = [\"sync\", \"switch\"], m = "
-              f"{float(np.linalg.norm(np.subtract(c.sync_led_m, c.switch_led_m))):.6f}, sigma_m = 0.0005 }}]",
-              "# fixed LEDs measured on board (tape and level); t_s: a moment when each is lit and still",
+              f"{m['sync_switch_m']:.6f}, sigma_m = {DISTANCE_SIGMA_M} }}]",
+              "# t_s: a moment when each fixed LED is lit and still",
               "reference_points = [",
-              f'  {{ name = "switch", position_m = {_toml_vec(c.switch_led_m)}, sigma_m = 0.003, '
+              f'  {{ name = "switch", position_m = {_toml_vec(m["switch"])}, sigma_m = {SURVEY_SIGMA_M}, '
               f"t_s = {trial.timeline.switch[0][0] + 0.15} }},",
-              f'  {{ name = "sync", position_m = {_toml_vec(c.sync_led_m)}, sigma_m = 0.003, '
+              f'  {{ name = "sync", position_m = {_toml_vec(m["sync"])}, sigma_m = {SURVEY_SIGMA_M}, '
               f"t_s = {trial.timeline.sync[0][0] + 0.25} }},",
-              f'  {{ name = "wand_home", position_m = {_toml_vec(np.round(wand_home(c), 6))}, sigma_m = 0.003, '
+              f'  {{ name = "wand_home", position_m = {_toml_vec(m["wand_home"])}, sigma_m = {SURVEY_SIGMA_M}, '
               f"t_s = {trial.timeline.wand[0] + 0.5} }},",
               "]",
               "", "[processing]", f"band_hz = [{max(0.05, round(2.0 / c.duration_s, 3))}, 2.0]", 'filter = "ideal"',
