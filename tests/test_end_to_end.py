@@ -176,7 +176,7 @@ def test_trial_mcap_holds_every_stream_of_the_run(processed):
             assert counts[topic] == len(s), name
         assert any(t.startswith("/camera/") and t.endswith("/calibration") for t in counts)
         assert "/tf" in counts and any(t.startswith("/points/") for t in counts)
-        # [params.export_mcap] video_rate_hz = 2: each camera's video at 2 pictures a second of its record
+        # [params.video_leds.pictures] rate_hz = 2, kept by the LED stage: each camera's video at 2 pictures a second
         duration = float(streams["led_cam1"].t[-1] - streams["led_cam1"].t[0])
         for cam in ("cam1", "cam2", "cam3"):
             assert abs(counts[f"/camera/{cam}/image"] - 2.0 * duration) <= 2, cam

@@ -1,5 +1,10 @@
 """A camera's video at a few pictures per second for the MCAP, decoding only the frames it keeps.
 
+:func:`mcap_pictures` is what the ``export_mcap`` stage calls per camera: it
+takes the pictures the ``video_leds`` stage kept while it decoded the video
+(:mod:`trialproc.video.pictures`), and decodes the video again here only when
+other pictures are asked for or there are none to take.
+
 :func:`read_video_frames` gives the same pictures as
 :func:`trialproc.io.mcap_out.read_video_frames` (the first frame at or after each
 ``1/rate_hz`` step of the video's time, scaled and JPEG-encoded alike), but it
@@ -25,19 +30,20 @@ nothing when no picture needs it.
 
 from __future__ import annotations
 
-import math
+import logging
 from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
 from typing import Any
 
 from ..io.mcap_out import ImageFrame
+from ..io.pictures import CameraPictures
+from ..video.pictures import PictureGrid, encode_picture
 
-__all__ = ["read_video_frames", "read_chunk_frames", "kept_presentation_times", "groups_to_decode", "VideoPackets"]
+__all__ = ["mcap_pictures", "read_video_frames", "read_chunk_frames", "kept_presentation_times", "groups_to_decode",
+           "VideoPackets"]
 
-#: slack of the time grid, s (as the plain reader's)
-_EPS_S = 1e-9
-
+log = logging.getLogger(__name__)
 
 @dataclass(frozen=True)
 class VideoPackets:
@@ -67,16 +73,8 @@ def kept_presentation_times(times_s: list[float], rate_hz: float) -> list[float]
     list of float
         The kept frames' times, in order.
     """
-    kept: list[float] = []
-    due = -math.inf
-    for t in times_s:
-        if t < due - _EPS_S:
-            continue
-        due = t if not math.isfinite(due) else due
-        while due <= t + _EPS_S:
-            due += 1.0 / rate_hz
-        kept.append(t)
-    return kept
+    grid = PictureGrid(rate_hz)
+    return [t for t in times_s if grid.keep(t)]
 
 
 def groups_to_decode(packets: VideoPackets, kept_pts: set[int]) -> list[bool]:
@@ -131,14 +129,8 @@ def _packets(path: Path) -> VideoPackets | None:
 
 
 def _picture(frame: Any, camera: str, t_trial: float, width_px: int, quality: int) -> ImageFrame | None:
-    import cv2
-
-    img: Any = frame.to_ndarray(format="bgr24")
-    h, w = img.shape[:2]
-    if w > width_px:
-        img = cv2.resize(img, (width_px, max(2, round(h * width_px / w))), interpolation=cv2.INTER_AREA)
-    ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
-    return ImageFrame(camera, t_trial, buf.tobytes()) if ok else None
+    jpeg = encode_picture(frame.to_ndarray(format="bgr24"), width_px=width_px, quality=quality)
+    return ImageFrame(camera, t_trial, jpeg) if jpeg is not None else None
 
 
 def read_video_frames(path: str | Path, *, camera: str, rate_hz: float, width_px: int,
@@ -264,3 +256,50 @@ def read_chunk_frames(paths: list[Path] | tuple[Path, ...], *, camera: str, rate
         out += [ImageFrame(f.camera, offset + rate * (f.t + shift), f.jpeg) for f in raw]
         prev_end = raw[-1].t + shift
     return out
+
+
+def mcap_pictures(kept: CameraPictures | None, why: str, files: list[Path] | tuple[Path, ...], *, camera: str,
+                  rate_hz: float | None, width_px: int | None, to_trial: tuple[float, float]) -> list[ImageFrame]:
+    """A camera's MCAP pictures on the trial clock: those the LED stage kept when they are the ones asked for, else
+    decoded again from its video.
+
+    Parameters
+    ----------
+    kept : CameraPictures or None
+        The camera's pictures file (:func:`trialproc.io.pictures.read_pictures`), None when there is none to use.
+    why : str
+        Why ``kept`` is None (for the log).
+    files : sequence of Path
+        The camera's video (its chunks in order), decoded when ``kept`` will not do.
+    camera : str
+        The camera's id.
+    rate_hz, width_px : float or None, int or None
+        The pictures asked for; None: those of ``kept`` (the defaults of
+        :class:`trialproc.video.pictures.PictureOptions` without it). A rate of 0: no pictures.
+    to_trial : (offset_s, rate)
+        The camera's clock map: trial time = offset + rate x camera time.
+
+    Returns
+    -------
+    list of ImageFrame
+        In time order. Decoding again is logged: at INFO when other pictures
+        were asked for than were kept, at WARNING when ``kept`` is None.
+    """
+    from ..video.pictures import PictureOptions
+
+    base = kept.options if kept is not None else PictureOptions()
+    rate = base.rate_hz if rate_hz is None else rate_hz
+    width = base.width_px if width_px is None else width_px
+    if rate <= 0:
+        return []
+    offset, scale = to_trial
+    if kept is not None and (kept.options.rate_hz, kept.options.width_px) == (rate, width):
+        return [ImageFrame(camera, offset + scale * t, j) for t, j in zip(kept.t_s, kept.jpeg, strict=True)]
+    if kept is not None:
+        log.info("%s: decoding the video again for the MCAP's pictures: %g pictures/s %d px wide asked, the "
+                 "video_leds stage kept %g/s %d px wide ([params.video_leds.pictures])", camera, rate, width,
+                 kept.options.rate_hz, kept.options.width_px)
+    else:
+        log.warning("%s: decoding the video again for the MCAP's pictures: %s", camera, why)
+    return read_chunk_frames(files, camera=camera, rate_hz=rate, width_px=width, to_trial=to_trial,
+                             quality=base.quality)

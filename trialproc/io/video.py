@@ -24,6 +24,7 @@ raw YUV 4:2:0 frames whose luma is exactly the rendered image.
 
 from __future__ import annotations
 
+import functools
 import logging
 import shutil
 import subprocess
@@ -263,8 +264,12 @@ class _Corrupt:
     error: str
 
 
-def _decode_av(path: Path, threads: int) -> Iterator[tuple[NDArray[np.uint8], float] | _Corrupt]:
-    """Yield (luma, time_s) per decoded frame, and a :class:`_Corrupt` per refused packet.
+#: a decoded frame: its stored luma plane, its time (s) and how to get it in colour (BGR, converted when called)
+_Decoded = tuple[NDArray[np.uint8], float, Callable[[], NDArray[np.uint8]]]
+
+
+def _decode_av(path: Path, threads: int) -> Iterator[_Decoded | _Corrupt]:
+    """Yield (luma, time_s, bgr) per decoded frame, and a :class:`_Corrupt` per refused packet.
 
     Packets are demuxed and decoded one at a time, so a packet the decoder
     refuses (``InvalidDataError`` and the other FFmpeg errors) costs that
@@ -318,9 +323,13 @@ def _decode_av(path: Path, threads: int) -> Iterator[tuple[NDArray[np.uint8], fl
             for frame in decoded:
                 pts = frame.pts if frame.pts is not None else frame.dts
                 t = float(pts * tb) if pts is not None else float("nan")
-                yield _luma(frame), t
+                yield _luma(frame), t, functools.partial(_bgr, frame)
     finally:
         container.close()
+
+
+def _bgr(frame: Any) -> NDArray[np.uint8]:
+    return np.asarray(frame.to_ndarray(format="bgr24"), dtype=np.uint8)
 
 
 def _index_timestamps(stream: Any) -> dict[int, int]:
@@ -359,7 +368,7 @@ def _restamp(packet: Any, true_ts: dict[int, int]) -> int | None:
     return ts
 
 
-def _decode_cv2(path: Path) -> Iterator[tuple[NDArray[np.uint8], float] | _Corrupt]:
+def _decode_cv2(path: Path) -> Iterator[_Decoded | _Corrupt]:
     import cv2
 
     cap = cv2.VideoCapture(str(path))
@@ -372,13 +381,14 @@ def _decode_cv2(path: Path) -> Iterator[tuple[NDArray[np.uint8], float] | _Corru
                 return
             t = float(cap.get(cv2.CAP_PROP_POS_MSEC)) / 1e3
             gray = img if img.ndim == 2 else cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
-            yield np.asarray(gray, dtype=np.uint8), t
+            bgr = img if img.ndim == 3 else cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
+            yield np.asarray(gray, dtype=np.uint8), t, functools.partial(np.asarray, bgr, dtype=np.uint8)
     finally:
         cap.release()
 
 
 def _decode_chunks(paths: Sequence[Path], nominal_s: float, use_av: bool, threads: int
-                   ) -> Iterator[tuple[int, tuple[NDArray[np.uint8], float] | _Corrupt]]:
+                   ) -> Iterator[tuple[int, _Decoded | _Corrupt]]:
     """The frames of chunks one after the other (each with its chunk's index), their timestamps joined and
     each join checked.
 
@@ -398,13 +408,13 @@ def _decode_chunks(paths: Sequence[Path], nominal_s: float, use_av: bool, thread
             if isinstance(item, _Corrupt):
                 yield i, _Corrupt(item.pos, item.time_s + shift, f"{q.name}: {item.error}")
                 continue
-            luma, t = item
+            luma, t, bgr = item
             if not joined and prev is not None:
                 while is_ts and t + shift - prev[1] < -0.5 * PTS_WRAP_S:
                     shift += PTS_WRAP_S
                 _check_join(prev, q, t + shift, nominal_s)
                 joined = True
-            yield i, (luma, t + shift)
+            yield i, (luma, t + shift, bgr)
             prev = (q, t + shift)
 
 
@@ -439,6 +449,7 @@ def iter_fields(
     backend: str = "auto",
     threads: int = 1,
     chunk_damage: Sequence[DamageCounter] | None = None,
+    on_frame: Callable[[int, float, Callable[[], NDArray[np.uint8]]], None] | None = None,
 ) -> Iterator[Field]:
     """Yield the fields of a video one at a time, in temporal order.
 
@@ -484,6 +495,14 @@ def iter_fields(
         is for the whole recording, with the damage found in its file (frame
         offsets counted from the file's first frame; a gap at a join goes to
         the later chunk, a short recording to the last).
+    on_frame : callable (chunk, time_s, bgr) -> None, optional
+        Called with every decoded frame, before its fields are yielded and
+        before the timestamp checks (a frame skipped as a duplicate is offered
+        too): the index of its file in ``path``, its time on the joined clock
+        (s, the first field's) and a function returning the frame in colour
+        (BGR uint8, shape (height, width, 3), converted only when called, and
+        only valid during the call). :class:`trialproc.video.pictures.PictureSampler`
+        keeps the MCAP's pictures this way, from the one decode.
 
     Yields
     ------
@@ -507,7 +526,7 @@ def iter_fields(
     dmg = damage if damage is not None else DamageCounter(str(p))
     use_av = backend == "pyav" or (backend == "auto" and info.backend == "pyav")
     nominal = 1.0 / info.frame_rate
-    frames: Iterator[tuple[int, tuple[NDArray[np.uint8], float] | _Corrupt]]
+    frames: Iterator[tuple[int, _Decoded | _Corrupt]]
     if len(files) > 1:
         frames = _decode_chunks(files, nominal, use_av, threads)
     else:
@@ -547,7 +566,9 @@ def iter_fields(
             hit("corrupt_packets", slot, 1, f"packet at {where} not decodable ({item.error})")
             n_corrupt += 1
             continue
-        luma, t = item
+        luma, t, bgr = item
+        if on_frame is not None:
+            on_frame(cur, t, bgr)
         if prev_t is not None and np.isfinite(t):
             d = t - prev_t
             if d <= 0.25 * nominal:
