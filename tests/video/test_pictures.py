@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import subprocess
 from collections.abc import Callable
+from itertools import islice
 from pathlib import Path
 
 import numpy as np
@@ -52,10 +53,10 @@ def _sampled(path: Path | list[Path], options: PictureOptions) -> tuple[list[flo
     got: list[tuple[float, bytes]] = []
     converted = [0]
 
-    def offer(chunk: int, t: float, bgr: Callable[[], np.ndarray]) -> None:
-        def counted() -> np.ndarray:
+    def offer(chunk: int, t: float, bgr: Callable[[int], np.ndarray]) -> None:
+        def counted(width_px: int) -> np.ndarray:
             converted[0] += 1
-            return bgr()
+            return bgr(width_px)
 
         sampler.offer(chunk, t, counted)
 
@@ -117,7 +118,7 @@ def test_the_led_stage_writes_the_plain_readers_pictures(make_clip: Callable[...
 def test_no_pictures_at_rate_zero_and_the_grid_as_the_export_defines_it() -> None:
     got: list[float] = []
     sampler = PictureSampler(PictureOptions(rate_hz=0.0), lambda t, j: got.append(t))
-    sampler.offer(0, 0.0, lambda: pytest.fail("a frame converted at rate 0"))
+    sampler.offer(0, 0.0, lambda w: pytest.fail("a frame converted at rate 0"))
     assert got == [] and sampler.n_kept == 0
     times = [0.04 * i for i in range(100)] + [4.0, 4.0 + 1e-12]
     grid = PictureGrid(3.0)
@@ -132,3 +133,20 @@ def test_picture_parameters_are_checked_where_the_pipeline_gives_them() -> None:
         parse_params(VideoLedsParams, {"pictures": {"quality": 0}}, prefix="params.video_leds")
     with pytest.raises(ValueError, match="rate_hz must be a finite number >= 0, got -1"):
         PictureOptions(rate_hz=-1.0)
+
+
+def test_the_one_pass_scaling_matches_opencvs_area_resize_of_the_full_frame() -> None:
+    import av
+    import cv2
+
+    from trialproc.video.pictures import frame_bgr
+
+    video = Path(__file__).resolve().parents[2] / "sample_data" / "tiny-trial" / "video" / "cam1.avi"
+    with av.open(str(video)) as c:
+        for frame in islice(c.decode(video=0), 0, 60, 6):
+            small = frame_bgr(frame, 480)
+            full = frame.to_ndarray(format="bgr24")
+            ref = cv2.resize(full, (480, 270), interpolation=cv2.INTER_AREA)
+            d = np.abs(small.astype(int) - ref.astype(int))
+            assert small.shape == (270, 480, 3) and d.mean() < 1.0 and d.max() <= 8
+            assert np.array_equal(frame_bgr(frame, 640), full)  # never enlarged, never resampled at its own size

@@ -38,7 +38,7 @@ from typing import Any
 
 from ..io.mcap_out import ImageFrame
 from ..io.pictures import CameraPictures
-from ..video.pictures import PictureGrid, encode_picture
+from ..video.pictures import PictureGrid, encode_jpeg, frame_bgr
 
 __all__ = ["mcap_pictures", "read_video_frames", "read_chunk_frames", "kept_presentation_times", "groups_to_decode",
            "VideoPackets"]
@@ -129,7 +129,7 @@ def _packets(path: Path) -> VideoPackets | None:
 
 
 def _picture(frame: Any, camera: str, t_trial: float, width_px: int, quality: int) -> ImageFrame | None:
-    jpeg = encode_picture(frame.to_ndarray(format="bgr24"), width_px=width_px, quality=quality)
+    jpeg = encode_jpeg(frame_bgr(frame, width_px), quality)
     return ImageFrame(camera, t_trial, jpeg) if jpeg is not None else None
 
 

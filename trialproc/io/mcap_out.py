@@ -470,9 +470,14 @@ def read_video_frames(path: str | Path, *, camera: str, rate_hz: float, width_px
         The camera's clock map: trial time = offset + rate x video time.
     quality : int
         JPEG quality, 1-100.
+
+    Each picture is converted and scaled in one pass
+    (:func:`trialproc.video.pictures.frame_bgr`) and JPEG-encoded
+    (:func:`~trialproc.video.pictures.encode_jpeg`), as the LED stage keeps them.
     """
     import av
-    import cv2
+
+    from ..video.pictures import encode_jpeg, frame_bgr
 
     offset, rate = to_trial
     out: list[ImageFrame] = []
@@ -487,11 +492,7 @@ def read_video_frames(path: str | Path, *, camera: str, rate_hz: float, width_px
             due = t_video if not math.isfinite(due) else due
             while due <= t_video + 1e-9:  # a fixed grid from the first frame: the rate does not drift
                 due += 1.0 / rate_hz
-            img: Any = frame.to_ndarray(format="bgr24")
-            h, w = img.shape[:2]
-            if w > width_px:
-                img = cv2.resize(img, (width_px, max(2, round(h * width_px / w))), interpolation=cv2.INTER_AREA)
-            ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
-            if ok:
-                out.append(ImageFrame(camera, offset + rate * t_video, buf.tobytes()))
+            jpeg = encode_jpeg(frame_bgr(frame, width_px), quality)
+            if jpeg is not None:
+                out.append(ImageFrame(camera, offset + rate * t_video, jpeg))
     return out

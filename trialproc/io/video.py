@@ -43,6 +43,7 @@ from ..errors import FormatError, MissingInputError, ParameterError, ProcessingE
 from ..progress import ProgressFn, report
 from ..types import DamageCounter
 from ..video.fields import Field
+from ..video.pictures import frame_bgr, image_bgr
 from .atomic import atomic_path, write_bytes_atomic
 
 __all__ = [
@@ -264,8 +265,9 @@ class _Corrupt:
     error: str
 
 
-#: a decoded frame: its stored luma plane, its time (s) and how to get it in colour (BGR, converted when called)
-_Decoded = tuple[NDArray[np.uint8], float, Callable[[], NDArray[np.uint8]]]
+#: a decoded frame: its stored luma plane, its time (s) and ``bgr(width_px)``, the frame in colour scaled to at most
+#: that width (converted when called: :func:`trialproc.video.pictures.frame_bgr`)
+_Decoded = tuple[NDArray[np.uint8], float, Callable[[int], NDArray[np.uint8]]]
 
 
 def _decode_av(path: Path, threads: int) -> Iterator[_Decoded | _Corrupt]:
@@ -323,13 +325,9 @@ def _decode_av(path: Path, threads: int) -> Iterator[_Decoded | _Corrupt]:
             for frame in decoded:
                 pts = frame.pts if frame.pts is not None else frame.dts
                 t = float(pts * tb) if pts is not None else float("nan")
-                yield _luma(frame), t, functools.partial(_bgr, frame)
+                yield _luma(frame), t, functools.partial(frame_bgr, frame)
     finally:
         container.close()
-
-
-def _bgr(frame: Any) -> NDArray[np.uint8]:
-    return np.asarray(frame.to_ndarray(format="bgr24"), dtype=np.uint8)
 
 
 def _index_timestamps(stream: Any) -> dict[int, int]:
@@ -382,7 +380,7 @@ def _decode_cv2(path: Path) -> Iterator[_Decoded | _Corrupt]:
             t = float(cap.get(cv2.CAP_PROP_POS_MSEC)) / 1e3
             gray = img if img.ndim == 2 else cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
             bgr = img if img.ndim == 3 else cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
-            yield np.asarray(gray, dtype=np.uint8), t, functools.partial(np.asarray, bgr, dtype=np.uint8)
+            yield np.asarray(gray, dtype=np.uint8), t, functools.partial(image_bgr, np.asarray(bgr, dtype=np.uint8))
     finally:
         cap.release()
 
@@ -449,7 +447,7 @@ def iter_fields(
     backend: str = "auto",
     threads: int = 1,
     chunk_damage: Sequence[DamageCounter] | None = None,
-    on_frame: Callable[[int, float, Callable[[], NDArray[np.uint8]]], None] | None = None,
+    on_frame: Callable[[int, float, Callable[[int], NDArray[np.uint8]]], None] | None = None,
 ) -> Iterator[Field]:
     """Yield the fields of a video one at a time, in temporal order.
 
@@ -499,9 +497,10 @@ def iter_fields(
         Called with every decoded frame, before its fields are yielded and
         before the timestamp checks (a frame skipped as a duplicate is offered
         too): the index of its file in ``path``, its time on the joined clock
-        (s, the first field's) and a function returning the frame in colour
-        (BGR uint8, shape (height, width, 3), converted only when called, and
-        only valid during the call). :class:`trialproc.video.pictures.PictureSampler`
+        (s, the first field's) and ``bgr(width_px)``, which returns the frame
+        in colour scaled to at most ``width_px`` wide (BGR uint8, shape
+        (height, width, 3); :func:`trialproc.video.pictures.frame_bgr`),
+        converted only when called and only valid during the call. :class:`trialproc.video.pictures.PictureSampler`
         keeps the MCAP's pictures this way, from the one decode.
 
     Yields

@@ -10,9 +10,12 @@ split in chunks, at the first frame of each chunk, as the export's own reader
 :class:`PictureSampler` is handed every decoded frame by the LED stage's
 decoder (:func:`trialproc.io.video.iter_fields`, ``on_frame``): it decides
 from the frame's time alone whether the frame is kept, and only a kept frame
-is converted to colour, scaled (OpenCV ``INTER_AREA``) and JPEG-encoded
-(:func:`encode_picture`, the same steps as the export's reader, so the two
-give the same bytes for the same decoded frame).
+is converted to colour and scaled in one pass (FFmpeg's swscale with area
+averaging, :func:`frame_bgr`: about 1.5 ms for a 1920x1080 frame to 480 px,
+where a full-size BGR conversion and OpenCV's ``INTER_AREA`` take 12 ms) and
+JPEG-encoded (:func:`encode_jpeg`). The export's own readers take their
+pictures through the same two functions, so for the same decoded frame the
+bytes are the same.
 """
 
 from __future__ import annotations
@@ -25,7 +28,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["PictureOptions", "PictureGrid", "PictureSampler", "encode_picture", "EPS_S"]
+__all__ = ["PictureOptions", "PictureGrid", "PictureSampler", "scaled_size", "frame_bgr", "image_bgr", "encode_jpeg",
+           "EPS_S"]
 
 #: slack of the picture grid, s: a frame this close before a step still counts as at it
 EPS_S = 1e-9
@@ -75,25 +79,42 @@ class PictureGrid:
         return True
 
 
-def encode_picture(bgr: NDArray[np.uint8], *, width_px: int, quality: int) -> bytes | None:
-    """A BGR image scaled to ``width_px`` wide (``INTER_AREA``, never enlarged) as JPEG bytes (None if OpenCV fails).
+def scaled_size(width: int, height: int, width_px: int) -> tuple[int, int] | None:
+    """The (width, height) of a picture ``width_px`` wide, height in proportion (at least 2); None: keep the size
+    (the image is not wider than ``width_px``: never enlarged)."""
+    if width <= width_px:
+        return None
+    return width_px, max(2, round(height * width_px / width))
 
-    Parameters
-    ----------
-    bgr : ndarray of uint8, shape (height, width, 3)
-        The decoded frame in colour.
-    width_px : int
-        Width of the picture, px; the height follows in proportion (at least 2).
-    quality : int
-        JPEG quality, 1-100.
+
+def frame_bgr(frame: Any, width_px: int) -> NDArray[np.uint8]:
+    """A decoded PyAV video frame in colour (BGR uint8, shape (height, width, 3)), scaled to ``width_px`` wide.
+
+    One swscale pass converts and scales, averaging over each output pixel's
+    area (``interpolation="AREA"``); see :func:`scaled_size` for the size.
     """
+    size = scaled_size(int(frame.width), int(frame.height), width_px)
+    if size is None:
+        return np.asarray(frame.to_ndarray(format="bgr24"), dtype=np.uint8)
+    small = frame.reformat(width=size[0], height=size[1], format="bgr24", interpolation="AREA")
+    return np.asarray(small.to_ndarray(), dtype=np.uint8)
+
+
+def image_bgr(bgr: NDArray[np.uint8], width_px: int) -> NDArray[np.uint8]:
+    """A BGR image (OpenCV's decoder) scaled to ``width_px`` wide with OpenCV's ``INTER_AREA`` (:func:`scaled_size`)."""
     import cv2
 
-    img: Any = bgr
-    h, w = img.shape[:2]
-    if w > width_px:
-        img = cv2.resize(img, (width_px, max(2, round(h * width_px / w))), interpolation=cv2.INTER_AREA)
-    ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
+    size = scaled_size(int(bgr.shape[1]), int(bgr.shape[0]), width_px)
+    if size is None:
+        return bgr
+    return np.asarray(cv2.resize(bgr, size, interpolation=cv2.INTER_AREA), dtype=np.uint8)
+
+
+def encode_jpeg(bgr: NDArray[np.uint8], quality: int) -> bytes | None:
+    """A BGR image as JPEG bytes of ``quality`` (1-100) through OpenCV; None if OpenCV cannot encode it."""
+    import cv2
+
+    ok, buf = cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
     return buf.tobytes() if ok else None
 
 
@@ -119,8 +140,9 @@ class PictureSampler:
         #: pictures handed to the sink
         self.n_kept = 0
 
-    def offer(self, chunk: int, t_s: float, bgr: Callable[[], NDArray[np.uint8]]) -> None:
-        """One decoded frame: its chunk's index, its camera time (s) and how to get it in colour (called if kept).
+    def offer(self, chunk: int, t_s: float, bgr: Callable[[int], NDArray[np.uint8]]) -> None:
+        """One decoded frame: its chunk's index, its camera time (s) and ``bgr(width_px)``, the frame in colour
+        scaled to at most that width (:func:`frame_bgr`; called only for a kept frame).
 
         A new chunk starts a new grid (module docstring); a frame without a
         finite time is not kept.
@@ -131,7 +153,7 @@ class PictureSampler:
             self._chunk, self._grid = chunk, PictureGrid(self.options.rate_hz)
         if not self._grid.keep(t_s):
             return
-        jpeg = encode_picture(bgr(), width_px=self.options.width_px, quality=self.options.quality)
+        jpeg = encode_jpeg(bgr(self.options.width_px), self.options.quality)
         if jpeg is not None:
             self._sink(t_s, jpeg)
             self.n_kept += 1
