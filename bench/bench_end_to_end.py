@@ -42,9 +42,9 @@ sys.path.insert(0, str(ROOT))
 
 WORK = ROOT / "bench" / "_work"
 MEDIA = {".avi", ".mts", ".m2ts", ".mp4", ".mov", ".mkv"}
-#: x264's rate factor of the trial's videos: about 10 Mbit/s for the cameras, bench_video's too (a camcorder's
-#: AVCHD 1080i is 12-17 Mbit/s)
-H264_CRF = 18
+#: x264's rate factor of the trial's videos: about 13 Mbit/s for the synthetic cameras, a consumer camcorder's
+#: AVCHD 1080i rate (12-17 Mbit/s); trialproc.synth's default 14 gives 25 Mbit/s
+H264_CRF = 15
 #: the stages a long trial should hardly notice beside the LED stage (issue goal: under 15 % of it together)
 FIXED = ("static_com", "interior", "report")
 

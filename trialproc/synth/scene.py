@@ -75,8 +75,8 @@ class SynthConfig:
     field_orders : tuple of {"tff", "bff"}
         Field order of each camera.
     h264_crf : int
-        x264's constant rate factor of every H.264 file (0-51; 14 gives about 25 Mbit/s at 1080i with the
-        default pixel noise, the top of AVCHD's range; 18 about 10 Mbit/s).
+        x264's constant rate factor of every H.264 file (0-51; at 1080i with the default pixel noise 14
+        gives about 25 Mbit/s, the top of AVCHD's range, 15 about 13 Mbit/s, 18 under 4 Mbit/s).
     """
 
     seed: int = 1
