@@ -6,7 +6,9 @@ The trials are written once with trialproc.synth into bench/_work/campaign/
 this process is the reference of the speed ratios. First every mode runs once
 untimed (the warm-up: imports done, Dask workers started and trialproc
 imported in them, as on a long-lived cluster) and its outputs are compared by
-content hash with the serial run's (streams/*.parquet and out/*.json); then
+content hash with the serial run's (streams/*.parquet and out/*.json, the run
+records generation.json and provenance.json left out, and the summary's
+generation number); then
 the modes are timed alternated.
 
 Run: ``python3 dev.py bench bench_campaign`` (``--trials 4 --duration 20 --rounds 3``;
@@ -63,12 +65,26 @@ def prepare(n: int, duration: float, cameras: bool) -> Path:
     return root
 
 
+#: the records of a run, not its results: which generation it wrote, when, with what (they differ by design)
+RUN_RECORDS = ("generation.json", "provenance.json")
+
+
 def fingerprint(root: Path) -> dict[str, str]:
-    """sha256 of every trial's out/streams/*.parquet and out/*.json."""
+    """sha256 of every trial's results: out/streams/*.parquet and out/*.json but the run records.
+
+    ``summary.json`` is hashed without ``_run.generation`` (each run is one generation more).
+    """
     out = {}
     for trial in find_trials(root):
         for f in sorted((trial / "out").glob("streams/*.parquet")) + sorted((trial / "out").glob("*.json")):
-            out[str(f.relative_to(root))] = hashlib.sha256(f.read_bytes()).hexdigest()
+            if f.name in RUN_RECORDS:
+                continue
+            data = f.read_bytes()
+            if f.name == "summary.json":
+                doc = json.loads(data)
+                doc.get("_run", {}).pop("generation", None)
+                data = json.dumps(doc, sort_keys=True).encode()
+            out[str(f.relative_to(root))] = hashlib.sha256(data).hexdigest()
     return out
 
 
