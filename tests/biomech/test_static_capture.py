@@ -169,6 +169,19 @@ def test_detection_is_subpixel_and_rejects_noise(rng):
     assert err.max() < 0.08
 
 
+def test_luma_and_float_images_give_the_same_centres_bit_for_bit(rng):
+    # two discs joined across their patches (the half-kernel search) and a clutter of others, in one corner of
+    # a large frame: the uint8 path labels the dark pixels' bounding box only, the float path the same way
+    centres = np.array([[20.3, 30.7], [60.55, 25.1], [100.0, 80.25], [135.8, 95.4], [141.2, 95.6]])
+    frame = np.full((540, 960), 235, np.uint8)
+    patch = np.clip(_draw_discs(centres, 4.0).astype(np.float64) + rng.normal(scale=1.5, size=(120, 160)), 0, 255)
+    frame[300:420, 700:860] = patch.astype(np.uint8)
+    luma = detect_markers(frame)
+    floats = detect_markers(frame.astype(np.float64))
+    assert len(luma) >= 4
+    np.testing.assert_array_equal(luma, floats)
+
+
 def test_epipolar_distance_of_a_rectified_pair_is_the_row_offset():
     m = CameraModel(640, 360, 500.0, 500.0, 320.0, 180.0)
     a = CameraPose(np.eye(3), np.zeros(3))

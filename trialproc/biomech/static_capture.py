@@ -158,8 +158,10 @@ def detect_markers(
     check_positive("min_contrast", min_contrast)
     opts = (0.5 * 0.25 * np.pi * min_diameter_px**2,  # half the disc area: a lone dark pixel is noise
             0.25 * np.pi * max_diameter_px**2, float(min_contrast), float(max_elongation))
-    centres = _discs_in(img.astype(np.float32), int(np.ceil(max_diameter_px)) + 3,
-                        int(np.ceil(min_diameter_px)) + 3, opts)
+    # luma stays uint8: a closing only takes minima and maxima, so it gives the same values as on floats, and
+    # OpenCV's uint8 kernels are about four times faster; any other input is searched as float32
+    g = img if img.dtype == np.uint8 else img.astype(np.float32)
+    centres = _discs_in(g, int(np.ceil(max_diameter_px)) + 3, int(np.ceil(min_diameter_px)) + 3, opts)
     pts = np.array(centres, dtype=np.float64).reshape(-1, 2)
     if pts.shape[0] < min_count:
         raise ProcessingError(
@@ -169,28 +171,43 @@ def detect_markers(
     return pts
 
 
-def _discs_in(g: NDArray[np.float32], k: int, k_min: int, opts: tuple[float, float, float, float]) -> list[
-        tuple[float, float]]:
+def _discs_in(g: NDArray[np.uint8] | NDArray[np.float32], k: int, k_min: int,
+              opts: tuple[float, float, float, float]) -> list[tuple[float, float]]:
     """Disc centres in ``g`` with a closing kernel of ``k`` px; a component that fails the shape checks
-    (two discs joined across the gap between their patches) is searched again with half the kernel."""
+    (two discs joined across the gap between their patches) is searched again with half the kernel.
+
+    Only the bounding box of the pixels dark enough to count (with a margin wider than every window used
+    below) is labelled: a standing subject fills a tenth of a frame, and labelling is linear in the area.
+    Coordinates stay those of ``g`` throughout, so the centres do not depend on the box.
+    """
     import cv2
 
     a_min, a_max, contrast, max_elong = opts
     kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (k | 1, k | 1))
+    # a closing never darkens a pixel, so the difference is >= 0 and a uint8 one cannot wrap
     hat = cv2.morphologyEx(g, cv2.MORPH_CLOSE, kernel, borderType=cv2.BORDER_REPLICATE) - g
-    n, lab, stats, _ = cv2.connectedComponentsWithStats((hat >= 0.5 * contrast).astype(np.uint8), connectivity=8)
+    fg = hat >= 0.5 * contrast
+    rows, cols = np.flatnonzero(fg.any(axis=1)), np.flatnonzero(fg.any(axis=0))
     out: list[tuple[float, float]] = []
+    if rows.size == 0:
+        return out
+    m = k + 3  # the recursion's margin (k) and the ring's (3)
+    R0, C0 = max(int(rows[0]) - m, 0), max(int(cols[0]) - m, 0)
+    R1, C1 = min(int(rows[-1]) + 1 + m, g.shape[0]), min(int(cols[-1]) + 1 + m, g.shape[1])
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(fg[R0:R1, C0:C1].astype(np.uint8), connectivity=8)
     if n <= 1:
         return out
-    strong = np.bincount(lab[hat >= contrast], minlength=n) > 0  # components reaching the full contrast
+    hat_box = hat[R0:R1, C0:C1]
+    strong = np.bincount(lab[hat_box >= contrast], minlength=n) > 0  # components reaching the full contrast
     cand = np.flatnonzero((stats[:, 4] >= a_min) & strong)
-    round_ = _round_enough(lab, hat, n, max_elong)  # every component's shape at once: the loop skips the rest
+    round_ = _round_enough(lab, hat_box, n, max_elong, (R0, C0))  # every component at once: the loop skips the rest
     for i in cand[cand > 0]:
         x0, y0, w, h, area = (int(v) for v in stats[i])
+        x0, y0 = x0 + C0, y0 + R0
         r0, r1, c0, c1 = max(y0 - 3, 0), min(y0 + h + 3, g.shape[0]), max(x0 - 3, 0), min(x0 + w + 3, g.shape[1])
         ok = bool(area <= a_max and round_[i])
         if ok:
-            sub8 = (lab[r0:r1, c0:c1] == i).astype(np.uint8)
+            sub8 = (lab[r0 - R0 : r1 - R0, c0 - C0 : c1 - C0] == i).astype(np.uint8)
             sub = sub8 > 0
             grow = cv2.dilate(sub8, np.ones((3, 3), np.uint8)) > 0
             ring = (cv2.dilate(sub8, np.ones((7, 7), np.uint8)) > 0) & ~grow
@@ -204,22 +221,25 @@ def _discs_in(g: NDArray[np.float32], k: int, k_min: int, opts: tuple[float, flo
             out.append((float((wgt * xx).sum() / s), float((wgt * yy).sum() / s)))
         elif k // 2 >= k_min:
             pad = k
-            R0, R1, C0, C1 = max(y0 - pad, 0), min(y0 + h + pad, g.shape[0]), max(x0 - pad, 0), min(x0 + w + pad,
+            Rs, Re, Cs, Ce = max(y0 - pad, 0), min(y0 + h + pad, g.shape[0]), max(x0 - pad, 0), min(x0 + w + pad,
                                                                                                       g.shape[1])
-            inner = _discs_in(g[R0:R1, C0:C1], k // 2, k_min, opts)
+            inner = _discs_in(g[Rs:Re, Cs:Ce], k // 2, k_min, opts)
             # keep only the discs on this component's own pixels (its neighbours were found already)
-            out += [(x + C0, y + R0) for x, y in inner if lab[int(round(y)) + R0, int(round(x)) + C0] == i]
+            out += [(x + Cs, y + Rs) for x, y in inner
+                    if lab[int(round(y)) + Rs - R0, int(round(x)) + Cs - C0] == i]
     return out
 
 
-def _round_enough(lab: Any, hat: Any, n: int, max_elong: float) -> NDArray[np.bool_]:
+def _round_enough(lab: Any, hat: Any, n: int, max_elong: float, origin: tuple[int, int] = (0, 0)
+                  ) -> NDArray[np.bool_]:
     """Per component label: is the ratio of its principal axes (darkness-weighted second moments) within
-    ``max_elongation``? All components at once, from sums over the label image."""
+    ``max_elongation``? All components at once, from sums over the label image (whose first pixel is at
+    ``origin``, row and column, of the image the moments are taken in)."""
     lab_a = np.asarray(lab)
     ys, xs = np.nonzero(lab_a)  # the components' pixels only: the background is most of the image
     lb = lab_a[ys, xs]
-    w = np.clip(np.asarray(hat, dtype=np.float64)[ys, xs], 0.0, None)
-    x, y = xs.astype(np.float64), ys.astype(np.float64)
+    w = np.clip(np.asarray(hat)[ys, xs].astype(np.float64), 0.0, None)
+    x, y = xs.astype(np.float64) + origin[1], ys.astype(np.float64) + origin[0]
 
     def total(v: NDArray[np.float64]) -> NDArray[np.float64]:
         out: NDArray[np.float64] = np.asarray(np.bincount(lb, weights=w * v, minlength=n), dtype=np.float64)

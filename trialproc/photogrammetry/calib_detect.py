@@ -2,8 +2,14 @@
 
 A chessboard is searched with OpenCV's sector-based detector
 (``findChessboardCornersSB``, on a copy scaled to at most ``SB_MAX_SIDE`` px)
-first and, when it fails, with the classic one (``findChessboardCorners``);
-either way the corners are then refined on the full image with
+first and, when it fails, with the classic one (``findChessboardCorners``).
+The sector-based detector's time grows with the pixel count, so in an image
+larger than ``SB_MAX_SIDE`` it first searches the part where the board is
+expected, at the same scale: where the caller saw it a moment before (the
+other field of an interlaced frame), else where a search of a copy scaled to
+at most ``COARSE_MAX_SIDE`` px puts it; the whole image only when the board
+is not found there. Smaller images are searched whole, as before. Either way the corners are then refined
+on the full image with
 ``cornerSubPix`` in a half window ``w`` chosen from the board's own size in
 the image:
 
@@ -51,6 +57,8 @@ __all__ = [
     "MAX_COMB_RATIO",
     "Detection",
     "board_points",
+    "Box",
+    "board_box",
     "find_board",
     "refusal",
     "square_px",
@@ -61,12 +69,19 @@ __all__ = [
 ]
 
 Array = NDArray[np.float64]
+#: a part of an image, ``(x0, y0, x1, y1)`` px (``x1``, ``y1`` exclusive)
+Box = tuple[int, int, int, int]
 
 #: cornerSubPix half window when none is asked for (OpenCV's calibration test)
 DEFAULT_SUBPIX_WINDOW = 5
 #: the sector-based detector searches a copy scaled to at most this many px on its longer side (its time
 #: grows with the pixel count: about 0.5 s for 640 x 480); the corners are then refined on the full image
 SB_MAX_SIDE = 1024
+#: without a hint where the board is, the sector-based detector first locates it on a copy scaled to at most
+#: this many px (four times fewer pixels than ``SB_MAX_SIDE``), then searches around it at ``SB_MAX_SIDE``
+COARSE_MAX_SIDE = 512
+#: ... widened by this many squares (of the coarse points) on every side (as ``field_media.NEAR_SQUARES``)
+COARSE_MARGIN_SQUARES = 2.0
 #: a view whose sharpest edges are wider than this (px, 10-90 %) is refused as blurred
 MAX_EDGE_PX = 4.0
 #: a view whose row-wise over column-wise second difference exceeds this is refused as combed
@@ -157,14 +172,80 @@ def comb_ratio(img: NDArray[Any], pts: Array) -> float:
     return across_rows / across_cols if across_cols > 0 else 1.0
 
 
-def _chessboard(img: NDArray[np.uint8], rows: int, cols: int) -> tuple[Array, str] | None:
+def board_box(points: Array, margin_px: float, size: tuple[int, int]) -> Box:
+    """The bounding box of ``points`` widened by ``margin_px`` on every side, within an image of ``size``.
+
+    Parameters
+    ----------
+    points : ndarray, shape (n, 2)
+        Image points, px.
+    margin_px : float
+    size : (width, height)
+
+    Returns
+    -------
+    tuple of int
+        ``(x0, y0, x1, y1)``, px, ``x1`` and ``y1`` exclusive.
+    """
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    x0, y0 = np.floor(p.min(axis=0) - margin_px).astype(int)
+    x1, y1 = np.ceil(p.max(axis=0) + margin_px).astype(int) + 1
+    return max(int(x0), 0), max(int(y0), 0), min(int(x1), size[0]), min(int(y1), size[1])
+
+
+def _scaled(img: NDArray[np.uint8], side: int) -> tuple[NDArray[np.uint8], float]:
+    """The image scaled to at most ``side`` px on its longer side (INTER_AREA), and the scale."""
     import cv2
 
-    scale = min(1.0, SB_MAX_SIDE / max(img.shape))
+    scale = min(1.0, side / max(img.shape))
     small = img if scale == 1.0 else cv2.resize(img, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
-    ok, c = cv2.findChessboardCornersSB(small, (cols, rows), flags=cv2.CALIB_CB_NORMALIZE_IMAGE)
-    if ok:
-        pts = (np.asarray(c, dtype=np.float64).reshape(-1, 2) + 0.5) / scale - 0.5  # pixel centres at integers
+    return np.asarray(small, dtype=np.uint8), scale
+
+
+def _sb(small: NDArray[np.uint8], scale: float, rows: int, cols: int, box: Box | None = None) -> Array | None:
+    """The sector-based detector on the scaled image ``small``, or on the part of it that ``box`` (px of the
+    full image) covers; the corners in the full image's pixels (pixel centres at integers).
+
+    A part is cut from the whole copy normalised (``CALIB_CB_NORMALIZE_IMAGE`` is a histogram equalisation of
+    the image given): normalised on its own, the part's corners come out up to 1 px (of the copy) away from
+    the whole copy's, cut from it within 0.1 px, which the refinement on the full image takes in.
+    """
+    import cv2
+
+    if box is None:
+        ok, c = cv2.findChessboardCornersSB(small, (cols, rows), flags=cv2.CALIB_CB_NORMALIZE_IMAGE)
+        x0 = y0 = 0
+    else:
+        x0, y0 = int(np.floor(box[0] * scale)), int(np.floor(box[1] * scale))
+        x1, y1 = int(np.ceil(box[2] * scale)), int(np.ceil(box[3] * scale))
+        part = np.ascontiguousarray(cv2.equalizeHist(small)[y0:y1, x0:x1])
+        if min(part.shape) < 16:
+            return None
+        ok, c = cv2.findChessboardCornersSB(part, (cols, rows), flags=0)
+    if not ok:
+        return None
+    pts: Array = (np.asarray(c, dtype=np.float64).reshape(-1, 2) + np.array([x0 + 0.5, y0 + 0.5])) / scale - 0.5
+    return pts
+
+
+def _chessboard(img: NDArray[np.uint8], rows: int, cols: int, near: Box | None = None) -> tuple[Array, str] | None:
+    import cv2
+
+    # the search time grows with the pixel count: in a picture larger than SB_MAX_SIDE, first where the board
+    # was seen a moment before (the other field), else where a coarse search of the whole picture puts it,
+    # each at the usual scale; then everywhere. A smaller picture is searched whole, as it always was: there
+    # the search is quick, and a part searched alone moves the corners within the refinement's stopping step
+    if max(img.shape) <= SB_MAX_SIDE:
+        near = None
+    elif near is None:
+        coarse = _sb(*_scaled(img, COARSE_MAX_SIDE), rows, cols)
+        if coarse is not None:
+            near = board_box(coarse, COARSE_MARGIN_SQUARES * square_px(coarse), (img.shape[1], img.shape[0]))
+    small, scale = _scaled(img, SB_MAX_SIDE)
+    pts = _sb(small, scale, rows, cols, near) if near is not None else None
+    if pts is None:
+        pts = _sb(small, scale, rows, cols)
+    if pts is not None:
         return pts, "sb"
     ok, c = cv2.findChessboardCorners(img, (cols, rows))
     if ok:
@@ -200,7 +281,7 @@ def _charuco(img: NDArray[np.uint8], rows: int, cols: int, square_m: float) -> t
 
 
 def find_board(img: NDArray[np.uint8], pattern: str, rows: int, cols: int, square_m: float,
-               subpix_window: int | None) -> Detection | None:
+               subpix_window: int | None, near: Box | None = None) -> Detection | None:
     """Locate the target's points (no view checks); None when it is not found.
 
     Parameters
@@ -211,6 +292,10 @@ def find_board(img: NDArray[np.uint8], pattern: str, rows: int, cols: int, squar
     square_m : float
     subpix_window : int or None
         ``cornerSubPix`` half window; None chooses it from the squares (module docstring).
+    near : (x0, y0, x1, y1), optional
+        Where the board is expected (:func:`board_box`, px): in an image larger than ``SB_MAX_SIDE`` a
+        chessboard is searched there first, then in the whole image when it is not found there (smaller
+        images and other patterns: the whole image).
     """
     import cv2
 
@@ -225,7 +310,7 @@ def find_board(img: NDArray[np.uint8], pattern: str, rows: int, cols: int, squar
             return None
         pts = np.asarray(c, dtype=np.float64).reshape(-1, 2)
         return Detection(pts, board_points(rows, cols, square_m), "circles", square_px(pts), 0, False)
-    board = _chessboard(img, rows, cols)
+    board = _chessboard(img, rows, cols, near)
     if board is None:
         return None
     pts, w, clamped, s = _refine(img, board[0], subpix_window)

@@ -35,7 +35,7 @@ from numpy.typing import NDArray
 
 from .._check import check_option, check_positive
 from ..errors import CalibrationError, InputError, ParameterError
-from .calib_detect import MAX_COMB_RATIO, MAX_EDGE_PX, find_board, refusal
+from .calib_detect import MAX_COMB_RATIO, MAX_EDGE_PX, Box, find_board, refusal
 from .calib_gates import Gate, GateBounds, check_gates, coverage_share, failed_lines, loo_shift, tilt_spread_deg
 from .calib_model import (
     ALL_TERMS,
@@ -231,6 +231,7 @@ def detect_target(
     refuse: bool = True,
     max_edge_px: float = MAX_EDGE_PX,
     max_comb_ratio: float = MAX_COMB_RATIO,
+    near: Box | None = None,
 ) -> TargetView | None:
     """Find the calibration target in one grey image.
 
@@ -253,6 +254,8 @@ def detect_target(
         Return None for blurred or combed views (:func:`inspect_image` says why).
     max_edge_px, max_comb_ratio : float
         Bounds of the blur and comb checks.
+    near : (x0, y0, x1, y1), optional
+        Where a chessboard is searched first (:func:`~.calib_detect.find_board`), px.
 
     Returns
     -------
@@ -260,13 +263,16 @@ def detect_target(
         None when the target is not found (or the view is refused).
     """
     target = CalibrationTarget(pattern, rows, cols, square_m, subpix_window, max_edge_px, max_comb_ratio)
-    view, why = inspect_image(image, target, label=label)
+    view, why = inspect_image(image, target, label=label, near=near)
     return view if (not why or not refuse) else None
 
 
 def inspect_image(image: NDArray[Any], target: CalibrationTarget, *,
-                  label: str = "") -> tuple[TargetView | None, str]:
-    """:func:`detect_target` with the verdict: ``(view, "")``, ``(view, reason refused)`` or ``(None, "not found")``."""
+                  label: str = "", near: Box | None = None) -> tuple[TargetView | None, str]:
+    """:func:`detect_target` with the verdict: ``(view, "")``, ``(view, reason refused)`` or ``(None, "not found")``.
+
+    ``near`` (px) is where a chessboard is searched first (:func:`~.calib_detect.find_board`).
+    """
     import cv2
 
     t = target
@@ -275,7 +281,7 @@ def inspect_image(image: NDArray[Any], target: CalibrationTarget, *,
         raise ParameterError("image", f"must be a grey image (height, width), got shape {img.shape}")
     img = img.astype(np.uint8, copy=False)
     size = (int(img.shape[1]), int(img.shape[0]))
-    found = find_board(img, t.pattern, int(t.rows), int(t.cols), t.square_m, t.subpix_window)
+    found = find_board(img, t.pattern, int(t.rows), int(t.cols), t.square_m, t.subpix_window, near)
     if found is None:
         return None, "not found"
     pts = found.image_points

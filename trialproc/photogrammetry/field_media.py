@@ -46,6 +46,7 @@ from numpy.typing import NDArray
 
 from .._check import check_option, check_positive
 from ..errors import CalibrationError, ParameterError
+from .calib_detect import Box, board_box
 from .calibrate import (
     CalibrationRefusedError,
     CalibrationResult,
@@ -217,23 +218,25 @@ def _to_frame(points_field: Array, parity: int) -> Array:
     return out
 
 
-def _detect(img: NDArray[Any], target: CalibrationTarget, label: str) -> TargetView | None:
+def _detect(img: NDArray[Any], target: CalibrationTarget, label: str, near: Box | None = None) -> TargetView | None:
     return detect_target(img, pattern=target.pattern, rows=target.rows, cols=target.cols, square_m=target.square_m,
-                         subpix_window=target.subpix_window, label=label)
+                         subpix_window=target.subpix_window, label=label, near=near)
 
 
-def _detect_field(frame: NDArray[Any], parity: int, target: CalibrationTarget, label: str) -> TargetView | None:
+def _detect_field(frame: NDArray[Any], parity: int, target: CalibrationTarget, label: str,
+                  near: Box | None = None) -> TargetView | None:
     """The target in field ``parity``, found with its rows doubled (linear interpolation), in field pixels.
 
     The detectors expect square pixels: on the field itself, whose squares
     are half as high as wide, they miss most boards. ``cv2.resize`` puts
-    field row ``r`` at row ``2 r + 0.5`` of the doubled picture.
+    field row ``r`` at row ``2 r + 0.5`` of the doubled picture. ``near`` is
+    where a chessboard is searched first, in frame pixels.
     """
     import cv2
 
     field = np.ascontiguousarray(frame[parity::2])
     up = cv2.resize(field, (field.shape[1], 2 * field.shape[0]), interpolation=cv2.INTER_LINEAR)
-    v = _detect(up, target, label)
+    v = _detect(up, target, label, near)
     if v is None:
         return None
     pts = v.image_points.copy()
@@ -241,8 +244,24 @@ def _detect_field(frame: NDArray[Any], parity: int, target: CalibrationTarget, l
     return dataclasses.replace(v, image_points=pts, image_size=(field.shape[1], field.shape[0]))
 
 
+#: where the board of one field is searched first in the other field and in the frame: around its points,
+#: widened by this many squares on every side (its outer squares and some of the border around them)
+NEAR_SQUARES = 2.0
+
+
+def _near(views: Sequence[MediaView], size: tuple[int, int]) -> Box | None:
+    """Where to search first for the board of ``views`` (frame pixels), or None without views."""
+    if not views:
+        return None
+    frames = [v.frame_view() for v in views]
+    pts = np.concatenate([f.image_points for f in frames])
+    squares = [f.square_px for f in frames if np.isfinite(f.square_px)]
+    return board_box(pts, NEAR_SQUARES * min(squares, default=0.0), size)
+
+
 def detect_media_views(
     label: str, frame: NDArray[Any], target: CalibrationTarget, *, mode: str = "auto", still_px: float = 0.5,
+    near: Box | None = None,
 ) -> tuple[list[MediaView], bool | None]:
     """The target views one calibration frame gives: the whole frame, or its fields.
 
@@ -261,6 +280,12 @@ def detect_media_views(
     still_px : float
         Largest RMS displacement of the target between the two fields still
         called still, frame pixels.
+    near : (x0, y0, x1, y1), optional
+        Where a chessboard is searched first in the first field (or the
+        frame with ``mode="frames"``), frame pixels. The second field and
+        the whole frame are searched first around the board the first field
+        shows (its motion in 20 ms is small). Each search falls back to the
+        whole picture (:func:`~trialproc.photogrammetry.calib_detect.find_board`).
 
     Returns
     -------
@@ -273,19 +298,24 @@ def detect_media_views(
     check_positive("still_px", still_px)
     img = np.asarray(frame)
     if mode == "frames":
-        v = _detect(img, target, label)
+        v = _detect(img, target, label, near)
         return ([MediaView(v, "frame")] if v is not None else []), None
     if img.ndim != 2 or img.shape[0] % 2:
         raise ParameterError("frame", f"must be a grey frame with an even number of rows, got shape {img.shape}")
-    fields = [_detect_field(img, p, target, f"{label}.{name}") for p, name in ((0, "top"), (1, "bottom"))]
+    size = (int(img.shape[1]), int(img.shape[0]))
+    top = _detect_field(img, 0, target, f"{label}.top", near)
+    # the second field is 20 ms later: its board is where the first field's was, give or take its motion
+    bottom = _detect_field(img, 1, target, f"{label}.bottom",
+                           _near([MediaView(top, "field", 0)], size) if top is not None else near)
+    seen = [MediaView(f, "field", p) for p, f in enumerate((top, bottom)) if f is not None]
     still = None
-    if fields[0] is not None and fields[1] is not None:
-        still = board_displacement(fields[0], fields[1]) <= still_px
-    if mode == "auto" and still is not False and any(f is not None for f in fields):
-        v = _detect(img, target, label)  # the detector's own comb check refuses a combed frame
+    if top is not None and bottom is not None:
+        still = board_displacement(top, bottom) <= still_px
+    if mode == "auto" and still is not False and seen:
+        v = _detect(img, target, label, _near(seen, size))  # the detector's own comb check refuses a combed frame
         if v is not None:
             return [MediaView(v, "frame")], still
-    return [MediaView(f, "field", p) for p, f in enumerate(fields) if f is not None], still
+    return seen, still
 
 
 def _select(views: Sequence[MediaView], max_views: int) -> list[MediaView]:
