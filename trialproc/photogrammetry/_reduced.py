@@ -57,6 +57,11 @@ class Problem:
     cam_loc: list[NDArray[np.intp]] = field(init=False)     # per camera: local index of those points
     want_q: bool = field(init=False)                        # some intrinsics are adjusted
     obs_loc: NDArray[np.intp] = field(init=False)           # (m,) local index of the point, n_local if not local
+    cam_cols: list[NDArray[np.intp]] = field(init=False)    # per camera: its adjusted slots (of 15)
+    cam_span: list[slice | None] = field(init=False)        # per camera: its global columns as a range, if they are
+    ref_pts: NDArray[np.intp] = field(init=False)           # (k,) the reference points (``refs`` in its order)
+    ref_xyz: Array = field(init=False)                      # (k, 3) their ship-frame coordinates, m
+    ref_sigma: Array = field(init=False)                    # (k,) their sigmas, m
     last: tuple[State, Linearisation] | None = field(init=False, default=None)  # state LM returned, its linearisation
 
     def __post_init__(self) -> None:
@@ -83,6 +88,16 @@ class Problem:
             self.cam_loc.append(li[li >= 0])
         self.want_q = bool((self.slots >= 6).any())
         self.obs_loc = np.where(self.lidx[self.pt] >= 0, self.lidx[self.pt], self.n_local).astype(np.intp)
+        self.ref_pts = np.array(list(self.refs), dtype=np.intp)
+        self.ref_xyz = np.array([x for x, _ in self.refs.values()], dtype=np.float64).reshape(-1, 3)
+        self.ref_sigma = np.array([sr for _, sr in self.refs.values()], dtype=np.float64)
+        self.cam_cols, self.cam_span = [], []
+        for c in range(self.gidx.shape[0]):
+            cols = np.flatnonzero(self.gidx[c] >= 0)
+            ix = self.gidx[c, cols]
+            self.cam_cols.append(cols)
+            contiguous = cols.size > 0 and bool(np.all(np.diff(ix) == 1))
+            self.cam_span.append(slice(int(ix[0]), int(ix[-1]) + 1) if contiguous else None)
 
 
 def sum_by_point(pb: Problem, values: Array) -> Array:
@@ -159,8 +174,8 @@ def prior_cost(pb: Problem, q: Array, X: Array) -> float:
     """Weighted squared residuals of distances, reference points and intrinsics priors."""
     a, b, d, s = _distances(pb)
     c = float(np.sum(((d - np.linalg.norm(X[a] - X[b], axis=1)) / s) ** 2))
-    for j, (x0, sr) in pb.refs.items():
-        c += float(np.sum(((X[j] - x0) / sr) ** 2))
+    for term in np.sum(((X[pb.ref_pts] - pb.ref_xyz) / pb.ref_sigma[:, None]) ** 2, axis=1).tolist():
+        c += term  # one reference point at a time, as the rounding of the cost always was
     fin = np.isfinite(pb.q_sigma) & (pb.gidx[:, 6:] >= 0)
     c += float(np.sum(((q - pb.q_prior)[fin] / pb.q_sigma[fin]) ** 2))
     return c
@@ -215,10 +230,11 @@ def normal_equations(pb: Problem, state: State, wts: Array, lin: Linearisation |
     H = np.zeros((pb.n_global, pb.n_global))
     g = np.zeros(pb.n_global)
     for c, sel in enumerate(pb.cam_sel):
-        cols = np.flatnonzero(pb.gidx[c] >= 0)
+        cols = pb.cam_cols[c]
         if not cols.size:
             continue
         ix = pb.gidx[c, cols]
+        # a copy even when cols are all the columns: BLAS rounds this product of a view of Jfull otherwise
         A = Jfull[sel][:, :, cols].reshape(-1, cols.size)         # (2 k, n_act)
         Aw = A * np.repeat(wts[sel], 2)[:, None]
         H[np.ix_(ix, ix)] += Aw.T @ A
@@ -238,17 +254,21 @@ def normal_equations(pb: Problem, state: State, wts: Array, lin: Linearisation |
     for i in range(3):
         gL[:, i] = np.bincount(pb.obs_loc, weights=go[:, i], minlength=nl + 1)[:nl]
     W = np.zeros((pb.n_local, pb.n_cam_params, 3))
+    Wo = Jfull.transpose(0, 2, 1) @ Jw                                  # (m, 6 or 15, 3), every observation at once
     for c, sel in enumerate(pb.cam_sel):  # camera by camera: each point appears once, its columns are a range
-        cols = np.flatnonzero(pb.gidx[c] >= 0)
-        lo_c = pb.cam_lo[c]
+        cols, lo_c = pb.cam_cols[c], pb.cam_lo[c]
         if not (cols.size and lo_c.size):
             continue
-        ix = pb.gidx[c, cols]
-        Wc = Jfull[sel][lo_c][:, :, cols].transpose(0, 2, 1) @ Jw[sel][lo_c]  # (k, n_act, 3)
-        if int(ix[-1] - ix[0]) == ix.size - 1 and bool(np.all(np.diff(ix) == 1)):
-            W[pb.cam_loc[c], int(ix[0]) : int(ix[-1]) + 1] = Wc
+        Wc = Wo[sel]
+        if lo_c.size != Wc.shape[0]:
+            Wc = Wc[lo_c]
+        if cols.size != Wo.shape[1]:
+            Wc = Wc[:, cols]
+        span = pb.cam_span[c]
+        if span is not None:
+            W[pb.cam_loc[c], span] = Wc
         else:
-            W[pb.cam_loc[c][:, None], ix[None, :]] = Wc
+            W[pb.cam_loc[c][:, None], pb.gidx[c, cols][None, :]] = Wc
     for c in range(nc):  # observations of distance-tied points: point blocks are global
         sel = pb.tied_obs[c]
         if not sel.size:
@@ -281,14 +301,15 @@ def add_priors(pb: Problem, q: Array, X: Array, H: Array, g: Array, V: Array, gL
         iw = 1.0 / s**2
         np.add.at(H, (idx[:, :, None], idx[:, None, :]), J[:, :, None] * J[:, None, :] * iw[:, None, None])
         np.add.at(g, idx, J * ((d - L) * iw)[:, None])
-    for j, (x0, sr) in pb.refs.items():
-        if pb.pidx[j] >= 0:
-            idx1 = pb.pidx[j] + np.arange(3)
-            H[idx1, idx1] += 1.0 / sr**2
-            g[idx1] += (x0 - X[j]) / sr**2
-        elif pb.lidx[j] >= 0:
-            V[pb.lidx[j]] += np.eye(3) / sr**2
-            gL[pb.lidx[j]] += (x0 - X[j]) / sr**2
+    tied, local = pb.pidx[pb.ref_pts] >= 0, (pb.pidx[pb.ref_pts] < 0) & (pb.lidx[pb.ref_pts] >= 0)
+    for j, x0, sr in zip(pb.ref_pts[tied], pb.ref_xyz[tied], pb.ref_sigma[tied], strict=True):
+        idx1 = pb.pidx[j] + np.arange(3)
+        H[idx1, idx1] += 1.0 / sr**2
+        g[idx1] += (x0 - X[j]) / sr**2
+    if local.any():  # distinct points: plain fancy additions are safe
+        j, s2 = pb.ref_pts[local], pb.ref_sigma[local] ** 2
+        V[pb.lidx[j]] += np.eye(3) / s2[:, None, None]
+        gL[pb.lidx[j]] += (pb.ref_xyz[local] - X[j]) / s2[:, None]
     fin = np.isfinite(pb.q_sigma) & (pb.gidx[:, 6:] >= 0)
     if fin.any():
         gi = pb.gidx[:, 6:][fin]                    # distinct parameters: plain fancy additions are safe

@@ -316,8 +316,8 @@ def bundle_adjust(
             if np.mean(std > CHI2_2_999 * new_scale) < 0.002:  # hardly anything gross: snooping alone will do
                 break
             scale = new_scale
-        for _ in range(10 if ok else 0):  # data snooping: until the inlier set is stable
-            std = _standardised(pb, state)
+        # data snooping until the inlier set is stable; ``std`` is always that of the current state and weights
+        for _ in range(10 if ok else 0):
             keep = _snoop(pb, std, CHI2_2_999 * _scale_of(pb, std, sigma_px))
             if np.array_equal(keep, pb.w):
                 break
@@ -328,7 +328,8 @@ def bundle_adjust(
             n_iter += n
             if not ok:
                 break
-        if ok and _drop_ambiguous(pb, state, models, sigma_px):
+            std = _standardised(pb, state)
+        if ok and _drop_ambiguous(pb, state, std, sigma_px):
             _drop_weak_points(pb)
             state, n, ok, msg = lm(pb, state, loss="linear", k=1.0, scale=sigma_px, max_iter=max_iter, tol=tol,
                                    lam0=1e-6)
@@ -460,13 +461,14 @@ def _snoop(pb: rs.Problem, s: Array, threshold: float) -> Array:
     return keep
 
 
-def _drop_ambiguous(pb: rs.Problem, state: rs.State, models: Sequence[CameraModel], sigma_px: float) -> bool:
+def _drop_ambiguous(pb: rs.Problem, state: rs.State, s: Array, sigma_px: float) -> bool:
     """Drop points whose gross error could sit on either of two rays.
 
     A point that kept two of its rays after snooping is trusted only if no
     other pair of its rays (a rejected one with a kept one) is consistent as
     well: a gross error along the epipolar line of the other two cameras cannot
     be told from a good ray (chi-square(1) at 99.9 % on the pair's residual).
+    ``s`` are the standardised residuals at ``state`` (:func:`_standardised`).
     Returns True when points were dropped.
     """
     n_in = np.bincount(pb.pt, weights=pb.w, minlength=pb.lidx.size)
@@ -474,7 +476,6 @@ def _drop_ambiguous(pb: rs.Problem, state: rs.State, models: Sequence[CameraMode
     cand = np.flatnonzero((n_in == 2) & (n_all >= 3) & (pb.lidx >= 0))
     if not cand.size:
         return False
-    s = _standardised(pb, state)
     scale = _scale_of(pb, s, sigma_px)
     order = np.argsort(pb.pt, kind="stable")
     starts = np.searchsorted(pb.pt[order], cand)
@@ -615,10 +616,14 @@ def serial_inflation(pb: rs.Problem, r: Array, nc: int) -> Array:
         if not np.all(var > 0):
             continue
         K = min(SERIAL_LAGS, sel.size // 4)
+        # every lag at once: lagged[i, k - 1] = e[i + k], zero past the end, summed over i in the order of a
+        # sum over e[k:] * e[:-k] (and the taper added one lag at a time): the same bits as lag by lag
+        flat = np.concatenate([e.ravel(), np.zeros(2 * K)])
+        lagged = np.lib.stride_tricks.sliding_window_view(flat[2:], 2 * K)[::2].reshape(sel.size, K, 2)
+        rho = np.sum(lagged * e[:, None, :], axis=0) / var
         s = 1.0
-        for k in range(1, K + 1):
-            rho = np.sum(e[k:] * e[:-k], axis=0) / var
-            s += 2.0 * (1.0 - k / (K + 1)) * float(np.mean(rho))
+        for k, rho_k in enumerate(rho.mean(axis=1).tolist(), start=1):
+            s += 2.0 * (1.0 - k / (K + 1)) * rho_k
         out[c] = max(1.0, s)
     return out
 
