@@ -4,8 +4,9 @@
 interval: the discrete system is ``A_d = expm(A dt)``, ``B_d = int_0^dt
 expm(A s) ds B``. In modal form (``A = V diag(mu) V^-1``) both are diagonal
 and every mode is a first-order recurrence, which :func:`scipy.signal.lfilter`
-runs in compiled code; the posture loop (9-13 states, 6 inputs) at 1 kHz for
-90 s takes about 10 ms this way.
+runs in compiled code; the posture loop (9 states, 6 inputs, 10 outputs) at
+1 kHz for 90 s takes about 12 ms this way on one core of the 2-core bench
+machine (alone; about 5 ms of it the nine recurrences).
 """
 
 from __future__ import annotations
