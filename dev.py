@@ -111,7 +111,7 @@ BENCH_ALL: tuple[tuple[str, ...], ...] = (
     ("biomech", "--rounds", "3"),
     ("static_capture", "--rounds", "3"),
     ("report", "--rounds", "3"),
-    ("sync_accuracy", "--seeds", "3", "5", "7", "11", "13", "17"),
+    ("sync_accuracy", "--seeds", "3", "5", "7", "11"),
     ("bench_campaign", "--rounds", "3", "--trials", "2", "--duration", "20"),
     ("bench_video", "--rounds", "3", "--durations", "30"),
     # the 90 s LED stage, both layouts, inside the 90 s end-to-end runs: 2 rounds keep `bench all` near 20 minutes
