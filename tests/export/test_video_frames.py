@@ -131,9 +131,17 @@ def test_a_refused_packet_between_the_pictures_does_not_stop_them(tmp_path: Path
     damaged stretch are the intact video's."""
     import av
 
-    video = _damaged_copy(tmp_path, 5)
-    with pytest.raises(av.error.InvalidDataError):
-        read_every_frame(video, camera="cam1", rate_hz=2.0, width_px=320)
+    def refused(seed: int) -> Path | None:
+        video = _damaged_copy(tmp_path, seed)
+        try:
+            read_every_frame(video, camera="cam1", rate_hz=2.0, width_px=320)
+        except av.error.InvalidDataError:
+            return video
+        return None
+
+    # the first of the seeded damages that the decoder refuses outright (which one depends on the sample's bytes)
+    video = next((v for v in map(refused, range(40)) if v is not None), None)
+    assert video is not None, "no seeded damage of the sample video makes the decoder refuse a packet"
     intact = read_every_frame(SAMPLE_VIDEO, camera="cam1", rate_hz=2.0, width_px=320)
     got = vf.read_video_frames(video, camera="cam1", rate_hz=2.0, width_px=320)
     assert [f.t for f in got] == [f.t for f in intact]

@@ -63,6 +63,25 @@ def test_a_log_started_minutes_apart_is_found_by_the_coarse_search(sea: Sea, rng
     assert ties.methods[0]["search"] == "coarse search over the overlap"
 
 
+def test_the_coarse_correlation_of_a_partial_overlap_is_the_overlap_s_own(sea: Sea, rng: np.random.Generator) -> None:
+    """Two 30 s logs 12 s apart share 18 s: the coarse search's correlation there is their Pearson's, <= 1.
+
+    The sums of the device record over a partial overlap were once taken over the wrong samples: a wrong lag
+    could then correlate "1.02" and win (two synthetic trials were refused in sync for it).
+    """
+    ship = _log(sea, rng, _grid(0.0, 30.0), 0.0, source="ship")
+    person = _log(sea, rng, _grid(0.0, 30.0), 12.0, source="person")  # trial = device + 12
+    c = coarse_offset(ship, person, min_overlap_frac=0.3)
+    step = 0.1
+    grid_a, grid_b = np.arange(0.0, ship.t[-1], step), np.arange(0.0, person.t[-1], step)
+    a = np.interp(grid_a, ship.t, np.linalg.norm(ship.data.to_numpy()[:, :3], axis=1))
+    b = np.interp(grid_b, person.t, np.linalg.norm(person.data.to_numpy()[:, :3], axis=1))
+    k = int(round(c.offset_s / step))
+    expected = np.corrcoef(a[k:], b[: a.size - k])[0, 1]
+    assert c.correlation == pytest.approx(expected, abs=1e-9) and c.correlation <= 1.0
+    assert abs(c.offset_s - 12.0) < step + 1e-9 and not c.at_edge
+
+
 def test_the_manifest_offset_and_utc_start_times_centre_the_search(sea: Sea, rng: np.random.Generator) -> None:
     ship = _log(sea, rng, _grid(0.0, 120.0), 0.0, source="ship", utc0=1.3e9)
     person = _log(sea, rng, _grid(0.0, 100.0), -42.0 + 60.0, source="person", utc0=1.3e9)  # trial = device + 18
@@ -175,24 +194,23 @@ def test_a_log_of_another_sea_is_refused_rather_than_tied(sea: Sea, rng: np.rand
 
 def test_a_sea_that_repeats_itself_is_searched_where_the_clocks_started_and_said(
         caplog: pytest.LogCaptureFixture) -> None:
-    """A synthetic 20 s trial whose sea correlates alike at several lags: the one near the common start is taken.
+    """A sea of one period (5 s): its magnitudes correlate alike at every period, the one near the start is taken.
 
-    The coarse search over the whole overlap finds no lag that stands out (0.99 at +7.9 s, 0.96 elsewhere);
-    loggers started by hand are seconds apart, so the fine search around 0 is made, with a warning that names
-    the key to set otherwise, and it finds the true clock. Two records of unrelated seas are still refused
-    (test_a_log_of_another_sea_is_refused_rather_than_tied).
+    The coarse search over the whole overlap finds no lag that stands out (the best 5 s from the truth, the
+    runner-up within 0.001 of it); loggers started by hand are seconds apart, so the fine search around 0 is
+    made, with a warning that names the key to set otherwise, and it finds the true clock. Two records of
+    unrelated seas are still refused (test_a_log_of_another_sea_is_refused_rather_than_tied).
     """
-    from trialproc.synth.scene import SynthConfig
-    from trialproc.synth.trial import generate_trial
-
-    tr = generate_trial(SynthConfig(seed=105, duration_s=20.0, width=640, height=360))
-    ship = next(iter(tr.imu_logs["ship"].values()))
-    deck_mtx = tr.imu_logs["person"]["00300A03"]
+    rng = np.random.default_rng(6)
+    sea = Sea(rng)
+    sea.f = np.full(sea.f.shape, 0.2)
+    ship = _log(sea, rng, _grid(0.0, 20.0), 0.0, source="ship")
+    deck_mtx = _log(sea, rng, _grid(0.0, 21.0), -1.3, source="person")  # trial = device - 1.3
     c = coarse_offset(ship, deck_mtx, near_s=20.0 / 6)
     assert not c.distinct and abs(c.offset_s) > 20.0 / 6 and c.near_start >= c.runner_up
     with caplog.at_level("WARNING", logger="trialproc.sync.imus"):
         ties = tie_imus(ship, {"person": deck_mtx})
     assert ties.methods[0]["search"] == "search around 0 (coarse search ambiguous)"
     assert "no lag stands out" in caplog.text and "set [[imu]].approx_offset_s of 'person' if not" in caplog.text
-    p, true = ties.clocks["person"], tr.clocks["xbus"]
-    assert abs(p.offset_s - true.offset_s) < 3 * p.offset_sigma_s and abs(p.offset_s - true.offset_s) < 3e-3
+    p = ties.clocks["person"]
+    assert abs(p.offset_s + 1.3) < 3 * p.offset_sigma_s and abs(p.offset_s + 1.3) < 3e-3

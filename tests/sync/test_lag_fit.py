@@ -182,6 +182,19 @@ def test_a_noisy_reference_does_not_count_its_own_noise_as_information(rng: np.r
     assert np.max(np.abs(z)) < 3.5
 
 
+def test_a_coarse_lag_a_quarter_second_off_is_searched_wider() -> None:
+    """The magnitudes' peak of a weak sea may miss by more than the first 0.1 s: the search doubles."""
+    t_a, a, t_b, b = _weak_pair(np.random.default_rng(4), 1.0)
+    f = fit_lag_drift(t_a, a, t_b, b, around_s=0.0123 + 0.25, rotate=True)
+    assert abs(f.lag_s - 0.0123) < 3 * f.lag_sigma_s
+    # a swell 3 s from where the search looks: the cost falls all the way to the widest edge
+    swell = Sea(np.random.default_rng(5))
+    swell.f *= 0.3
+    t = np.arange(3000) / FS
+    with pytest.raises(SyncError, match=r"falls to the edge of its search, 0.80 s around the correlation peak"):
+        fit_lag_drift(t, swell(t), t[500:2500], swell(t[500:2500] - 3.0), around_s=0.0, rotate=True)
+
+
 def test_a_lag_the_signal_cannot_time_is_refused() -> None:
     """A sea a tenth the usual: the cost's curvature, the noise counted, has a direction of no minimum."""
     t_a, a, t_b, b = _weak_pair(np.random.default_rng(2), 0.1)

@@ -674,6 +674,10 @@ def _small_rotation(w: NDArray[np.float64]) -> NDArray[np.float64]:
     return out
 
 
+#: the widest search of the components' least-squares cost around the magnitudes' correlation peak, s
+SEARCH_MAX_S = 0.8
+
+
 #: the finite-difference step of the cost's curvature, in reference samples of lag (and its drift's equivalent)
 CURVATURE_STEP = 0.05
 #: the finite-difference step of the curvature in the rotation between the mounts, rad
@@ -828,16 +832,23 @@ def fit_lag_drift(
 
     # the correlation peak of magnitudes is only near the lag when one sensor also turns on its own (a person's
     # sway): the least-squares cost of the components compared, on a grid of half samples around it, picks the
-    # start (on every sample the search may use; the filled gaps are left out from then on)
-    t, X, Xp, y = samples(around_s, pad + search_s, None)
-    y3 = detrend(y, X, Xp)
-    R, keep = turn(t, X, Xp, y3, around_s)
-    grid = around_s + np.arange(-search_s, search_s + 0.25 * dt_a, 0.5 * dt_a)
-    cost = [float(np.sum((y3 @ keep - detrend(a(t - g) @ R.T @ keep, X, Xp)) ** 2)) for g in grid]
-    start = float(grid[int(np.argmin(cost))])
-    if abs(start - around_s) >= search_s:
-        raise SyncError("lag fit: the least-squares cost falls to the edge of its search around the correlation "
-                        "peak (the coarse lag is wrong, or the signal holds too little)")
+    # start (on every sample the search may use; the filled gaps are left out from then on). A weak or
+    # narrow-band signal puts the magnitudes' peak farther off: a minimum at the edge doubles the search, up to
+    # SEARCH_MAX_S (the components' cost has its next minimum a wave period away)
+    while True:
+        t, X, Xp, y = samples(around_s, pad + search_s, None)
+        y3 = detrend(y, X, Xp)
+        R, keep = turn(t, X, Xp, y3, around_s)
+        grid = around_s + np.arange(-search_s, search_s + 0.25 * dt_a, 0.5 * dt_a)
+        cost = [float(np.sum((y3 @ keep - detrend(a(t - g) @ R.T @ keep, X, Xp)) ** 2)) for g in grid]
+        start = float(grid[int(np.argmin(cost))])
+        if abs(start - around_s) < search_s or search_s == 0:  # 0: no search, the fit starts at around_s
+            break
+        if search_s >= SEARCH_MAX_S:
+            raise SyncError(f"lag fit: the least-squares cost falls to the edge of its search, "
+                            f"{search_s:.2f} s around the correlation peak (the coarse lag is wrong, or the signal "
+                            "holds too little)")
+        search_s = min(2.0 * search_s, SEARCH_MAX_S)
     n_lag = 2 if fit_drift else 1
 
     def jacobian(p: NDArray[np.float64], R: NDArray[np.float64], t: NDArray[np.float64], tm: float,

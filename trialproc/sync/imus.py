@@ -162,12 +162,23 @@ def _magnitude(s: Stream) -> tuple[Array, Array]:
     return s.t[ok], y[ok]
 
 
-def _windowed_sums(x: Array, n_other: int) -> tuple[Array, Array]:
-    """Per lag of a full correlation with a record of ``n_other`` samples: sums of ``x`` and ``x**2`` overlapped."""
-    from scipy.signal import correlate
+def _overlap_sums(a: Array, b: Array) -> tuple[Array, ...]:
+    """Per lag index ``k`` of ``correlate(a, b, "full")``: the samples overlapped and their sums.
 
-    ones = np.ones(n_other)
-    return correlate(x, ones, mode="full", method="fft"), correlate(x * x, ones, mode="full", method="fft")
+    At index ``k`` device sample ``j`` of ``b`` sits at sample ``j + s`` of ``a``, ``s = k - (len(b) - 1)``;
+    the overlap is ``max(0, -s) <= j < min(len(b), len(a) - s)``. Returns ``n``, the sums of ``a`` and ``a**2``
+    and of ``b`` and ``b**2`` over it (prefix sums: exact for every partial overlap).
+    """
+    n_a, n_b = a.size, b.size
+    s = np.arange(n_a + n_b - 1) - (n_b - 1)
+    j0, j1 = np.maximum(0, -s), np.minimum(n_b, n_a - s)
+
+    def prefix(x: Array) -> Array:
+        return np.concatenate([[0.0], np.cumsum(x)])
+
+    A, AA, B, BB = prefix(a), prefix(a * a), prefix(b), prefix(b * b)
+    return ((j1 - j0).astype(np.float64), A[j1 + s] - A[j0 + s], AA[j1 + s] - AA[j0 + s], B[j1] - B[j0],
+            BB[j1] - BB[j0])
 
 
 def coarse_offset(reference: Stream, device: Stream, *, step_s: float = COARSE_STEP_S,
@@ -210,10 +221,7 @@ def coarse_offset(reference: Stream, device: Stream, *, step_s: float = COARSE_S
     n_b = b.size
     # c[k] = sum_j a[j + s] b[j] with s = k - (n_b - 1): device sample j sits at reference sample j + s
     c = correlate(a, b, mode="full", method="fft")
-    n = correlate(np.ones(a.size), np.ones(n_b), mode="full", method="fft")
-    sa, saa = _windowed_sums(a, n_b)
-    sb, sbb = _windowed_sums(b[::-1], a.size)  # the overlapped part of b, by the same lag index
-    sb, sbb = sb[::-1], sbb[::-1]
+    n, sa, saa, sb, sbb = _overlap_sums(a, b)
     with np.errstate(invalid="ignore", divide="ignore"):
         var = (saa - sa * sa / n) * (sbb - sb * sb / n)
         r = (c - sa * sb / n) / np.sqrt(np.where(var > 0, var, np.nan))
