@@ -92,6 +92,36 @@ def test_the_lean_finds_the_cameras_late_and_weighs_the_switch() -> None:
     assert s["used"] is True and s["correction_ms"] == pytest.approx(1e3 * tie.step_s) and s["n"] == tie.n_samples
 
 
+def _wander(rng: np.random.Generator, n: int, sd: float, tau_s: float, dt: float = 0.01) -> np.ndarray:
+    """A slowly wandering error (first-order Gauss-Markov, ``sd`` stationary, correlation time ``tau_s``)."""
+    a = np.exp(-dt / tau_s)
+    e = np.empty(n)
+    e[0] = rng.normal(0, sd)
+    w = rng.normal(0, sd * np.sqrt(1 - a * a), n)
+    for k in range(1, n):
+        e[k] = a * e[k - 1] + w[k]
+    return e
+
+
+def test_the_lean_s_sigma_counts_the_mtx_orientation_wandering() -> None:
+    """The MTx orientation's error wanders (0.15 deg, 2 s): the lean's residual is correlated in time.
+
+    Over 12 draws the delay's z RMS is near 1; an independent-residual sigma was several times too small
+    (on synthetic trials the delay came 6-13 ms off against 1-2 ms stated).
+    """
+    rng = np.random.default_rng(3)
+    ext, tracks = exterior(), led_tracks()
+    z = []
+    for _ in range(12):
+        person, deck = imus()
+        roll = person.column("roll") + _wander(rng, person.t.size, np.radians(0.15), 2.0)
+        person = person.with_columns({"roll": roll}, {"roll": "rad"})
+        tie = tie_by_lean(ext, tracks, person, deck, PERSON, ankle_m=ANKLE, facing=FACING,
+                          options=LeanTieOptions(100, 0.04, 1.0))
+        z.append((tie.lag_s + LATE_S) / tie.sigma_s)
+    assert 0.5 < np.sqrt(np.mean(np.square(z))) < 1.6 and np.max(np.abs(z)) < 3.5
+
+
 def test_an_undetermined_switch_spread_counts_as_none() -> None:
     person, deck = imus()
     one = tie_by_lean(exterior(SwitchTie((0.002,), -0.002, float("nan"))), led_tracks(), person, deck, PERSON,

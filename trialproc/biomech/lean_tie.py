@@ -8,9 +8,12 @@ the subject's stretch of the triangulated LED,
 Xbus: the person's MTx relative to a second MTx fixed to the deck on the same
 Xbus Master (:func:`~trialproc.biomech.angles.lean_from_deck_sensor`, one
 clock, the one the switch hits). The least-squares delay between the two
-(:func:`~trialproc.sync.clock.refine_lag`) is combined with the switch tie by
-inverse variance and moves all cameras together (they already agree with
-each other). Without a deck MTx the switch tie stands: alpha - phi (ship
+(:func:`~trialproc.sync.clock.fit_lag_drift`, whose covariance counts the
+residual's correlation in time: the MTx orientations' error wanders slowly,
+and on synthetic trials the independent-residual sigma was 4-65 times too
+small, the delay 6-13 ms off against 1-2 ms stated) is combined with the
+switch tie by inverse variance and moves all cameras together (they already
+agree with each other). Without a deck MTx the switch tie stands: alpha - phi (ship
 IMU) would bring in the person-to-ship error, amplified, since gamma is the
 small difference of two large angles.
 """
@@ -28,7 +31,7 @@ from .._check import check_positive
 from ..errors import ParameterError, SyncError
 from ..photogrammetry.exterior import ExteriorResult, led_points
 from ..photogrammetry.timing import ClockShift, offset_all
-from ..sync.clock import refine_lag
+from ..sync.clock import fit_lag_drift
 from ..types import ClockMap, Stream
 from .angles import gamma_from_led, lean_from_deck_sensor
 from .subject_led import subject_led_segment
@@ -80,7 +83,7 @@ class LeanTie:
     source : str
         Which sensors gave the IMU's lean.
     lag_s, sigma_s, correlation : float
-        :func:`~trialproc.sync.clock.refine_lag` of the video's gamma behind the MTx's lean.
+        :func:`~trialproc.sync.clock.fit_lag_drift` of the video's gamma behind the MTx's lean.
     n_samples : int
     weight : float
         Weight of the lean against the switch tie.
@@ -185,16 +188,19 @@ def tie_by_lean(exterior: ExteriorResult, tracks: Mapping[str, Stream], person: 
     # the relative lean's sign is arbitrary: make it gamma's
     if np.corrcoef(np.interp(gamma.t[gok], lean_t, lean), g[gok])[0, 1] < 0:
         lean = -lean
-    try:
-        r = refine_lag(lean_t, lean, gamma.t[gok], g[gok], max_lag_s=options.max_lag_s)
-    except (SyncError, ParameterError) as exc:  # too little overlap: keep the switch tie, say why
+    try:  # the MTx orientations' error wanders slowly: the residual is correlated, and the fit counts it
+        r = fit_lag_drift(lean_t, lean[:, None], gamma.t[gok], g[gok][:, None], around_s=0.0, fit_drift=False,
+                          search_s=options.max_lag_s)
+    except (SyncError, ParameterError) as exc:  # too little overlap or signal: keep the switch tie, say why
         return LeanTie(shifts, why=str(exc), source=source)
-    found = LeanTie(shifts, source=source, lag_s=r.lag_s, sigma_s=r.sigma_s, correlation=r.correlation,
+    found = LeanTie(shifts, source=source, lag_s=r.lag_s, sigma_s=r.lag_sigma_s, correlation=r.correlation,
                     n_samples=r.n_samples)
-    if not (r.sigma_s <= options.max_sigma_s and abs(r.lag_s) < options.max_lag_s and r.correlation > MIN_CORRELATION):
-        return replace(found, why=f"too uncertain (sigma {1e3 * r.sigma_s:.2f} ms, correlation {r.correlation:.2f})")
+    if not (r.lag_sigma_s <= options.max_sigma_s and abs(r.lag_s) < options.max_lag_s
+            and r.correlation > MIN_CORRELATION):
+        return replace(found, why=f"too uncertain (sigma {1e3 * r.lag_sigma_s:.2f} ms, correlation "
+                                  f"{r.correlation:.2f})")
     var_switch = _switch_variance(exterior.switch.n, exterior.switch.sigma_s, len(exterior.camera_ids), dt)
-    w = var_switch / (var_switch + r.sigma_s**2)
+    w = var_switch / (var_switch + r.lag_sigma_s**2)
     step = -w * r.lag_s  # gamma(t) ~ lean(t - lag): the cameras' fields are really at t - lag
     return replace(found, shifts=offset_all(shifts, step), used=True, weight=w, step_s=step,
                    switch_sigma_s=float(np.sqrt(var_switch)))
