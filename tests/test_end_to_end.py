@@ -73,7 +73,9 @@ def test_clocks_match_the_truth(processed):
     absolute = np.concatenate(list(cams.values()))
     assert np.sqrt(np.mean(absolute**2)) <= 0.005, f"camera-to-trial RMS {1e3 * np.sqrt(np.mean(absolute**2)):.2f} ms"
     tie = json.loads((processed / "out" / "summary.json").read_text())["orientation"]["lean_tie"]
-    assert tie["used"] and tie["source"].startswith("person MTx relative to deck MTx") and tie["sigma_ms"] < 1.0
+    # weighed against the switch tie by inverse variance; its sigma counts the MTx orientations' wandering error
+    assert tie["used"] and tie["source"].startswith("person MTx relative to deck MTx") and 0 < tie["weight"] < 1
+    assert tie["weight"] == pytest.approx(tie["switch_sigma_ms"]**2 / (tie["switch_sigma_ms"]**2 + tie["sigma_ms"]**2))
 
 
 def test_camera_poses_match_the_truth(processed):

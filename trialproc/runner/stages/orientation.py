@@ -45,8 +45,9 @@ class OrientationParams:
     lean_min_samples: int = 100
     #: the lean tie's search range, s
     lean_max_lag_s: float = 0.04
-    #: the lean tie is used only when its sigma is at most this, s
-    lean_max_sigma_s: float = 0.002
+    #: the lean tie is used only when its sigma is at most this, s (it is weighed against the switch tie by inverse
+    #: variance; its sigma counts the MTx orientations' slow error, so a few ms still add to the switch's 2-3 ms)
+    lean_max_sigma_s: float = 0.01
 
     def orient_options(self) -> OrientOptions:
         """The options of :func:`~trialproc.photogrammetry.exterior.orient_from_tracks`."""
