@@ -115,9 +115,13 @@ def test_the_delay_is_free_by_default_bounds_and_the_start_values(thesis_body, s
     res = identify_posture(meas, sea, thesis_body, free=("wn", "zeta", "delay_s"))
     assert res.params["delay_s"] == pytest.approx(0.06, abs=0.005)
     assert res.params["zeta"] == pytest.approx(0.95, rel=0.03) and res.params["wn"] == pytest.approx(2.3, rel=0.02)
-    # bounds hold: a delay capped at 20 ms cannot reach the truth and comes back on the bound
+    # bounds hold: a delay capped at 20 ms cannot reach the truth and comes back on the bound, where the
+    # curvature describes the range's edge: no value that looks precise (a battery trial gave 0.0000 +- 0.0008 s
+    # against a true 0.06 s, z 75)
     capped = identify_posture(meas, sea, thesis_body, free=("wn", "zeta", "delay_s"), delay_bounds_s=(0.0, 0.02))
     assert capped.params["delay_s"] == pytest.approx(0.02, abs=1e-6)
+    assert "delay_s" in capped.not_identifiable and np.isnan(capped.std["delay_s"])
+    assert capped.reasons["delay_s"].startswith("at its upper bound (0.02): the best fit lies beyond the range")
     # no delay at all (the truth 0): 0 is a value, not "not identifiable"
     meas0 = _measured(simulate_posture(sea, thesis_body, d, observer="combined"), rng)
     res0 = identify_posture(meas0, sea, thesis_body, free=("wn", "zeta", "delay_s"))

@@ -33,7 +33,9 @@ deficient in its direction, when it correlates with another beyond
 0.99 widens the marginal sigmas, which say so, and is listed in
 ``extra["correlated"]``), when its standard deviation exceeds its value (for a
 parameter whose value may be 0, such as the delay, exceeds the larger of its
-value and :data:`RESOLUTION`), or when it correlates beyond
+value and :data:`RESOLUTION`), when the fit ends on one of its bounds (the
+curvature there describes the edge of the range, not the data; a delay
+estimated at 0 s), or when it correlates beyond
 ``|rho| > 0.99`` with a parameter not identifiable for one of those reasons
 (:func:`tied_to_undetermined`). The covariance of the others is computed
 without the not-identifiable directions.
@@ -466,6 +468,11 @@ def _result(
             reasons[k] = f"correlated beyond 0.9999 with {', '.join(partners)}: only a combination is determined"
         elif not std[i] <= floor:
             reasons[k] = f"standard deviation {std[i]:.3g} exceeds {floor:.3g}: the data do not determine it"
+    active = np.asarray(getattr(res, "active_mask", np.zeros(p)), dtype=np.int64)
+    for i, k in enumerate(free):  # the curvature at a bound describes the range's edge, not the data's optimum
+        if active[i] != 0 and k not in reasons:
+            reasons[k] = (f"at its {'lower' if active[i] < 0 else 'upper'} bound ({float(res.x[i]):.3g}): the best fit "
+                          "lies beyond the range allowed, so neither the value nor a sigma says what the data hold")
     if sv.size and sv[-1] < 1e-8 * sv[0] and not reasons:
         reasons[free[int(np.nanargmax(std))]] = "the scaled Jacobian is rank deficient"
     reasons.update(tied_to_undetermined(free, corr, reasons))
