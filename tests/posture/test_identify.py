@@ -122,10 +122,13 @@ def test_the_delay_is_free_by_default_bounds_and_the_start_values(thesis_body, s
     assert capped.params["delay_s"] == pytest.approx(0.02, abs=1e-6)
     assert "delay_s" in capped.not_identifiable and np.isnan(capped.std["delay_s"])
     assert capped.reasons["delay_s"].startswith("at its upper bound (0.02): the best fit lies beyond the range")
-    # no delay at all (the truth 0): 0 is a value, not "not identifiable"
+    # no delay at all (the truth 0): the fit ends on the bound 0, which the reason names, or near it
     meas0 = _measured(simulate_posture(sea, thesis_body, d, observer="combined"), rng)
     res0 = identify_posture(meas0, sea, thesis_body, free=("wn", "zeta", "delay_s"))
-    assert "delay_s" not in res0.not_identifiable and res0.params["delay_s"] < 3 * res0.std["delay_s"] + 1e-3
+    if "delay_s" in res0.not_identifiable:
+        assert res0.reasons["delay_s"].startswith("at its lower bound (") and res0.params["delay_s"] < 1e-6
+    else:
+        assert res0.params["delay_s"] < 3 * res0.std["delay_s"] + 1e-3
 
 
 def test_a_parameter_the_data_cannot_determine_has_no_value(thesis_body, sea, rng):

@@ -33,9 +33,10 @@ deficient in its direction, when it correlates with another beyond
 0.99 widens the marginal sigmas, which say so, and is listed in
 ``extra["correlated"]``), when its standard deviation exceeds its value (for a
 parameter whose value may be 0, such as the delay, exceeds the larger of its
-value and :data:`RESOLUTION`), when the fit ends on one of its bounds (the
-curvature there describes the edge of the range, not the data; a delay
-estimated at 0 s), or when it correlates beyond
+value and :data:`RESOLUTION`), when the fit ends on one of its bounds (to
+:data:`BOUND_TOLERANCE` of the range: the curvature there describes the
+range's edge, not the data; the reason names the bound, so a delay of 0 s
+still says where it ended), or when it correlates beyond
 ``|rho| > 0.99`` with a parameter not identifiable for one of those reasons
 (:func:`tied_to_undetermined`). The covariance of the others is computed
 without the not-identifiable directions.
@@ -370,7 +371,7 @@ def identify_posture(
                                "other [model] poles or delay", res)
     dt = float(np.median(np.diff(tm))) if tm.size > 1 else 1.0
     return _result(model, res, y, best, {r: 2.0 * float(f.cost) for r, f in fits.items()}, inputs, observer,
-                   max(int(round(corr_window_s / dt)), 0), lead)
+                   max(int(round(corr_window_s / dt)), 0), lead, (lo, hi))
 
 
 def _delay_bounds(bounds: tuple[float, float]) -> tuple[float, float]:
@@ -436,7 +437,7 @@ def _fit(model: _Model, x0: Array, lo: Array, hi: Array, y: Array, ref: str, max
 
 def _result(
     model: _Model, res: Any, y: Array, ref: str, costs: dict[str, float], inputs: Stream, observer: str | None,
-    window: int, lead_in_s: float,
+    window: int, lead_in_s: float, bounds: tuple[Array, Array] | None = None,
 ) -> IdentificationResult:
     free = model.free
     n, p = y.size, len(free)
@@ -468,7 +469,12 @@ def _result(
             reasons[k] = f"correlated beyond 0.9999 with {', '.join(partners)}: only a combination is determined"
         elif not std[i] <= floor:
             reasons[k] = f"standard deviation {std[i]:.3g} exceeds {floor:.3g}: the data do not determine it"
-    active = np.asarray(getattr(res, "active_mask", np.zeros(p)), dtype=np.int64)
+    active = np.asarray(getattr(res, "active_mask", np.zeros(p)), dtype=np.int64).copy()
+    if bounds is not None:  # on a bound to within BOUND_TOLERANCE of the range (the solver's mask needs it exact)
+        lo, hi = (np.asarray(b, dtype=np.float64) for b in bounds)
+        x, tol = np.asarray(res.x, dtype=np.float64), BOUND_TOLERANCE * (hi - lo)
+        active[(active == 0) & (x - lo <= tol)] = -1
+        active[(active == 0) & (hi - x <= tol)] = 1
     for i, k in enumerate(free):  # the curvature at a bound describes the range's edge, not the data's optimum
         if active[i] != 0 and k not in reasons:
             reasons[k] = (f"at its {'lower' if active[i] < 0 else 'upper'} bound ({float(res.x[i]):.3g}): the best fit "
@@ -503,6 +509,10 @@ def _result(
                "n_fit": n, "corr_window_samples": window,
                "n_over_n_eff": {free[i]: float(q) for i, q in zip(keep, ratio, strict=True)}},
     )
+
+
+#: a fitted value this close to a bound, as a share of the bounds' range, is on it
+BOUND_TOLERANCE = 1e-6
 
 
 #: a parameter correlated beyond this with one the data do not determine is not determined either
