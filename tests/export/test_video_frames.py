@@ -10,28 +10,10 @@ import pytest
 
 from trialproc.export import video_frames as vf
 from trialproc.io.mcap_out import read_video_frames as read_every_frame
+from trialproc.testing import write_moving_bar_video
 
 SAMPLE_VIDEO = Path(__file__).resolve().parents[2] / "sample_data" / "tiny-trial" / "video" / "cam1.avi"
 RATES = (0.5, 2.0, 3.0, 7.0, 30.0)
-
-
-def _write(path: Path, codec: str, options: dict[str, str], n: int = 90) -> Path:
-    """A moving bar (every frame differs) encoded with ``codec``."""
-    import av
-
-    with av.open(str(path), "w") as c:
-        s = c.add_stream(codec, rate=25)
-        s.width, s.height, s.pix_fmt = 160, 96, "yuv420p"
-        s.options = options
-        for i in range(n):
-            img = np.zeros((96, 160, 3), np.uint8)
-            img[:, : (3 * i) % 160 + 2] = 255
-            img[(5 * i) % 96, :, 1] = 200
-            for p in s.encode(av.VideoFrame.from_ndarray(img, format="rgb24")):
-                c.mux(p)
-        for p in s.encode():
-            c.mux(p)
-    return path
 
 
 def _decoded(monkeypatch: pytest.MonkeyPatch) -> dict[str, int]:
@@ -73,7 +55,7 @@ def test_sample_camera_pictures_equal_those_of_every_frame_decoded(monkeypatch: 
 ])
 def test_inter_coded_pictures_equal_those_of_every_frame_decoded(tmp_path: Path, name: str, codec: str,
                                                                  options: dict[str, str]) -> None:
-    video = _write(tmp_path / name, codec, options)
+    video = write_moving_bar_video(tmp_path / name, codec, options)
     packets = vf._packets(video)
     assert packets is not None and sum(packets.key) > 2
     for rate in RATES:

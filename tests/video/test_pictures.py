@@ -24,28 +24,10 @@ from trialproc.io.pictures import read_pictures
 from trialproc.io.video import PTS_WRAP_S, ffmpeg_exe, iter_fields, write_video_h264
 from trialproc.runner.stage import parse_params
 from trialproc.runner.stages.video_leds import CameraJob, PictureParams, TrackParams, VideoLedsParams, track_camera
+from trialproc.testing import write_moving_bar_video
 from trialproc.video.pictures import PictureGrid, PictureOptions, PictureSampler
 
 pytestmark = pytest.mark.video
-
-
-def _write(path: Path, codec: str, options: dict[str, str], n: int = 90) -> Path:
-    """A moving bar in colour (every frame differs) encoded with ``codec`` at 25 frames/s."""
-    import av
-
-    with av.open(str(path), "w") as c:
-        s = c.add_stream(codec, rate=25)
-        s.width, s.height, s.pix_fmt = 160, 96, "yuvj420p" if codec == "mjpeg" else "yuv420p"
-        s.options = options
-        for i in range(n):
-            img = np.zeros((96, 160, 3), np.uint8)
-            img[:, : (3 * i) % 160 + 2] = 255
-            img[(5 * i) % 96, :, 1] = 200
-            for p in s.encode(av.VideoFrame.from_ndarray(img, format="rgb24")):
-                c.mux(p)
-        for p in s.encode():
-            c.mux(p)
-    return path
 
 
 def _sampled(path: Path | list[Path], options: PictureOptions) -> tuple[list[float], list[bytes], int]:
@@ -70,7 +52,7 @@ def _sampled(path: Path | list[Path], options: PictureOptions) -> tuple[list[flo
 @pytest.mark.parametrize("rate_hz", [0.7, 2.0, 25.0])
 def test_pictures_kept_while_decoding_equal_those_of_the_plain_reader(tmp_path: Path, codec: str,
                                                                       options: dict[str, str], rate_hz: float) -> None:
-    path = _write(tmp_path / ("v.mp4" if codec == "libx264" else "v.avi"), codec, options)
+    path = write_moving_bar_video(tmp_path / ("v.mp4" if codec == "libx264" else "v.avi"), codec, options)
     opts = PictureOptions(rate_hz=rate_hz, width_px=100, quality=70)
     t, jpeg, converted = _sampled(path, opts)
     ref = read_every_frame(path, camera="c", rate_hz=rate_hz, width_px=100)
