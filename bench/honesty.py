@@ -4,7 +4,8 @@ Not a speed benchmark. N synthetic trials (default 12) are drawn at run time
 (their seeds and settings printed, so a case can be replayed with
 ``--seeds``): duration 20 or 60 s, Motion-JPEG or interlaced H.264, a calm or
 a rough sea (Hs 0.4-2.5 m, Tp 4-8 s, any heading), either facing, random field
-orders, three 640x360 cameras. Each is written with :mod:`trialproc.synth`
+orders, clock rates anywhere within the +-100 ppm the pipeline assumes, three
+640x360 cameras. Each is written with :mod:`trialproc.synth`
 into ``bench/_work/honesty/`` (reused when present) and processed by the
 command a user runs (``python -m trialproc process TRIAL``, a process of its
 own); the judge (:func:`trialproc.validation.chain_honesty.judge`) then reads
@@ -52,6 +53,9 @@ def settings(seed: int) -> dict[str, Any]:
         "wave_heading_deg": round(float(rng.uniform(0.0, 360.0)), 1),
         "facing": str(rng.choice(["port", "starboard"])),
         "field_orders": tuple(str(o) for o in rng.choice(["tff", "bff"], size=3)),
+        # the Xbus' and the cameras' rate errors over the whole tolerance the pipeline assumes
+        # (trialproc.sync.clock.CLOCK_TOLERANCE, 100 ppm)
+        "clock_drifts_ppm": tuple(round(float(d), 1) for d in rng.uniform(-100.0, 100.0, size=4)),
     }
 
 

@@ -116,7 +116,7 @@ def test_reference_is_compact_and_covers_every_output() -> None:
     assert so.REFERENCE.stat().st_size < 400_000
     streams = [f for f in ref["files"] if f.startswith("streams/")]
     assert len(streams) == 26 and sorted(ref["streams"]) == streams
-    assert sum(len(s["columns"]) for s in ref["streams"].values()) == 302
+    assert sum(len(s["columns"]) for s in ref["streams"].values()) == 303
     assert set(ref["json"]) == {"sync.json", "sync_initial.json", "orientation.json", "static_com.json",
                                 "summary.json", "provenance.json"}
     assert len(ref["calibration"]) == 3 and len(ref["binary"]) == 36

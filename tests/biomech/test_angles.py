@@ -364,6 +364,27 @@ def test_body_angles_of_a_trial_match_the_truth(frame: str) -> None:
     assert {res.alpha.source, res.gamma.source, res.phi.source} == {"angles:alpha", "angles:gamma", "angles:phi"}
 
 
+def test_alpha_s_sigma_is_its_disagreement_with_the_video_and_the_thesis_figure_without_one() -> None:
+    from trialproc.biomech.angles import ALPHA_SIGMA_RAD, measure_body_angles
+
+    s = _scene("port", yaw=0.7)
+    # the MTx's attitude drifts slowly about the sway axis (world frame, yaw 0.7): alpha is off by err
+    err = 0.002 + 0.003 * np.sin(2 * np.pi * 0.05 * s["t"])
+    axis_world = _rot(np.array([0.0, 0.0, 1.0]), np.array([0.7]))[0] @ np.cross(FACING["port"], [0.0, 0.0, 1.0])
+    R = _rot(axis_world, err) @ s["R_ws"]
+    imu = _imu_stream(s["t"], R)
+    res = measure_body_angles(_deck_stream(s), facing="port", person_imu=imu, R_body_from_sensor=R_BODY_FROM_SENSOR,
+                              led_points=_led_stream(s["t"], s["led"]), ankle_m=ANKLE)
+    np.testing.assert_allclose(res.alpha.column("alpha") - (s["gamma"] + s["roll"]), err, atol=1e-6)
+    rms = float(np.sqrt(np.mean(err**2)))
+    np.testing.assert_allclose(res.alpha.column("alpha_sigma"), rms, rtol=1e-3)
+    assert res.alpha.units["alpha_sigma"] == "rad"
+    assert res.summary()["alpha_sigma"] == {"rad": pytest.approx(rms, rel=1e-3), "from": "video"}
+    alone = measure_body_angles(_deck_stream(s), facing="port", person_imu=imu, R_body_from_sensor=R_BODY_FROM_SENSOR)
+    assert np.all(alone.alpha.column("alpha_sigma") == ALPHA_SIGMA_RAD) and alone.alpha_sigma_from == "thesis"
+    assert abs(ALPHA_SIGMA_RAD - 0.0026180) < 1e-7  # 0.15 deg
+
+
 def test_an_led_worn_off_the_sway_plane_is_no_lean_out_of_it() -> None:
     from trialproc.biomech.angles import measure_body_angles, sway_axis
 

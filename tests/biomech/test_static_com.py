@@ -71,11 +71,37 @@ def test_marker_file_and_ship_frame_give_the_same_height_above_the_sole() -> Non
     assert b.document["source"] == "markers" and b.document["file"] == "markers.csv"
     assert a.document["n_frames"] == a.document["n_valid_frames"] == 10 and a.document["missing_markers"] == {}
     assert a.summary == {"com_height_m": a.document["com_height_m"], "n_frames": 10, "missing_markers": {},
-                         "source": "videos", "com_height_above_ankles_m": a.document["com_height_above_ankles_m"]}
+                         "source": "videos", "com_height_above_ankles_m": a.document["com_height_above_ankles_m"],
+                         "com_height_sigma_m": a.document["com_height_sigma_m"]}
+    # the deck is surveyed, the ankle markers are placed: from a marker file the height above the sole is theirs
+    assert b.document["com_height_sigma_m"] == b.document["com_height_above_ankles_sigma_m"]
+    assert a.document["com_height_sigma_m"] < a.document["com_height_above_ankles_sigma_m"]
     s = a.markers
     assert s.data.shape == (10, 63) and s.units["c7_z"] == "m" and s.source == "static videos"
     np.testing.assert_array_equal(s.data[f"{MARKERS[20]}_z"], m[:, 20, 2])
     np.testing.assert_allclose(b.markers.t, np.arange(10) * 0.04)
+
+
+def test_the_com_heights_sigmas_cover_markers_placed_off_their_landmarks() -> None:
+    rng = np.random.default_rng(8)
+    placement = 0.008
+    opts = ComOptions(fill_gaps=False, method="linear", max_gap=None, placement_sd_m=placement)
+    true = static_com(StaticCapture(np.arange(3) * 0.04, _standing(3, 0.0), True, "v", {"source": "videos"}),
+                      ankle_z_m=0.0, subject_height_m=H, options=opts).document
+    z_sole, z_ankles = [], []
+    for _ in range(400):  # the same subject, the markers placed anew each time
+        m = _standing(3, 0.0) + rng.normal(scale=placement, size=(1, 21, 3))
+        doc = static_com(StaticCapture(np.arange(3) * 0.04, m, True, "v", {"source": "videos"}), ankle_z_m=0.0,
+                         subject_height_m=H, options=opts).document
+        z_sole.append((doc["com_height_m"] - true["com_height_m"]) / doc["com_height_sigma_m"])
+        z_ankles.append((doc["com_height_above_ankles_m"] - true["com_height_above_ankles_m"])
+                        / doc["com_height_above_ankles_sigma_m"])
+    for z in (z_sole, z_ankles):
+        assert 0.9 < float(np.sqrt(np.mean(np.square(z)))) < 1.1
+    assert doc["com_height_above_ankles_sigma_m"] == pytest.approx(0.70 * placement, rel=0.01)
+    assert doc["com_height_sigma_m"] == pytest.approx(0.24 * placement, rel=0.01)
+    with pytest.raises(ParameterError, match="placement_sd_m: must be finite and >= 0"):
+        ComOptions(fill_gaps=False, method="linear", max_gap=None, placement_sd_m=-0.01)
 
 
 def test_a_marker_missing_everywhere_leaves_no_com() -> None:

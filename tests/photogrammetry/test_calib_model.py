@@ -15,18 +15,18 @@ OBJ = board_points(6, 9, 0.03)
 UP = (0.0, -1.0, 0.0)
 
 
-def _views(rng: np.random.Generator, *, odd: bool) -> list[TargetView]:
-    """12 views of a 9 x 6 board 0.35-0.5 m away; ``odd`` adds a close one whose outer corners alone are pushed
-    outwards by 0.5 r^6 (a k3-like error of that view only)."""
+def _views(rng: np.random.Generator, *, odd: bool, lens: CameraModel = TRUTH, n: int = 12) -> list[TargetView]:
+    """``n`` views of a 9 x 6 board 0.35-0.5 m away through ``lens``, 0.1 px of noise; ``odd`` adds a close one
+    whose outer corners alone are pushed outwards by 0.5 r^6 (a k3-like error of that view only)."""
     centre = OBJ.mean(axis=0)
     out = []
-    for i in range(12):
+    for i in range(n):
         a, e = np.radians(rng.uniform(-30, 30, 2))
         shift = np.r_[rng.uniform(-0.06, 0.06, 2), 0.0]
         eye = centre + shift + rng.uniform(0.35, 0.5) * np.array([np.sin(a) * np.cos(e), np.sin(e),
                                                                    -np.cos(a) * np.cos(e)])
-        uv = project(OBJ, TRUTH, CameraPose.look_at(eye, centre + shift, up_ship=UP))
-        out.append(TargetView(f"v{i}", uv + rng.normal(scale=0.1, size=uv.shape), OBJ, 100.0, TRUTH.size))
+        uv = project(OBJ, lens, CameraPose.look_at(eye, centre + shift, up_ship=UP))
+        out.append(TargetView(f"v{i}", uv + rng.normal(scale=0.1, size=uv.shape), OBJ, 100.0, lens.size))
     if odd:
         uv = project(OBJ, TRUTH, CameraPose.look_at(centre + [0.0, 0.0, -0.2], centre, up_ship=UP))
         r = np.linalg.norm((uv - [320.0, 240.0]) / 530.0, axis=1)
@@ -89,6 +89,26 @@ def test_sigmas_cover_errors_the_corners_of_a_view_share() -> None:
     assert z_formal > 1.6  # OpenCV's sigmas, corners taken as independent: measured 2.1
     assert 0.7 < z < 1.4, z  # the larger of those and the jackknife over the views: measured 0.84
     assert max(abs(x) for x in reported) < 4.0
+
+
+def test_the_kept_terms_sigmas_cover_a_small_k3_the_choice_held() -> None:
+    lens = CameraModel(640, 480, 530.0, 530.0, 320.0, 240.0, k1=-0.25, k2=0.08, k3=-0.04)
+    z, z_exact, held, widened = [], [], 0, []
+    for seed in range(10):
+        res = calibrate_camera(_views(np.random.default_rng(seed), odd=False, lens=lens, n=11), reject=False)
+        assert res.lens is not None
+        if "k3" in res.lens.free:
+            continue
+        held += 1
+        assert "; sigmas widened to the lens models the views support as well (quasi-AIC, c " in res.lens.reason
+        assert ": k3 freed +" in res.lens.reason
+        widened.append(res.model.sigmas["k2"] / res.formal_sigmas["k2"])
+        z += [(getattr(res.model, n) - getattr(lens, n)) / res.model.sigmas[n] for n in ("k1", "k2")]
+        z_exact += [(getattr(res.model, n) - getattr(lens, n)) / res.formal_sigmas[n] for n in ("k1", "k2")]
+    assert held >= 5  # k3 = -0.04 is below what 11 views of this board ask for, most of the time (7 of 10)
+    assert float(np.sqrt(np.mean(np.square(z_exact)))) > 2.0  # OpenCV's sigmas, the hold taken as exact: 3.6
+    assert 0.5 < float(np.sqrt(np.mean(np.square(z)))) < 1.3, z  # measured 0.81
+    assert min(widened) > 1.2
 
 
 def test_jackknife_sigmas_of_a_mean_are_its_standard_error_widened_for_student_s_t() -> None:

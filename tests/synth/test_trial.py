@@ -135,6 +135,20 @@ def test_bad_configs_name_the_parameter():
         SynthConfig(field_orders=("tff", "xyz", "bff"))
     with pytest.raises(ParameterError, match=r"h264_crf: must be 0-51 \(x264's constant rate factor\), got 52"):
         SynthConfig(h264_crf=52)
+    with pytest.raises(ParameterError, match=r"clock_drifts_ppm: one for the Xbus and one per camera \(4\), got"):
+        SynthConfig(clock_drifts_ppm=(10.0, 20.0))
+    with pytest.raises(ParameterError, match=r"clock_drifts_ppm: each within \+-1000 ppm"):
+        SynthConfig(clock_drifts_ppm=(10.0, 20.0, 30.0, 5000.0))
+
+
+def test_given_clock_drifts_set_the_rates_and_leave_every_other_draw_alone():
+    from trialproc.synth.trial import _clocks
+
+    drawn = _clocks(SynthConfig(seed=5), np.random.default_rng(1))
+    given = _clocks(SynthConfig(seed=5, clock_drifts_ppm=(-100.0, 100.0, 0.0, -37.5)), np.random.default_rng(1))
+    assert [given[d].rate for d in ("xbus", "cam1", "cam2", "cam3")] == [1 - 1e-4, 1 + 1e-4, 1.0, 1 - 37.5e-6]
+    assert all(given[d].offset_s == drawn[d].offset_s for d in drawn)
+    assert 20e-6 <= drawn["xbus"].rate - 1 <= 45e-6
 
 
 def test_a_camera_that_cannot_see_the_volume_is_refused():

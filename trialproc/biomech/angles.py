@@ -58,11 +58,15 @@ __all__ = [
     "PendulumCheck",
     "check_inverted_pendulum",
     "BodyAngles",
+    "ALPHA_SIGMA_RAD",
     "measure_body_angles",
     "input_share",
 ]
 
 FACINGS = ("port", "starboard", "forward", "aft")
+#: alpha's sigma when no video measures the lean too: the MTx's attitude accuracy in the thesis' trials,
+#: "about 0.15 deg" (thesis 5.4.1)
+ALPHA_SIGMA_RAD = float(np.deg2rad(0.15))
 _FACING_SHIP = {
     "port": (0.0, 1.0, 0.0),
     "starboard": (0.0, -1.0, 0.0),
@@ -494,6 +498,9 @@ class BodyAngles:
         That constant angle (median of gamma's ``out_of_plane``); NaN without gamma.
     residual : AngleResidual or None
         ``alpha - (gamma + phi)`` at gamma's instants (needs alpha and gamma).
+    alpha_sigma_from : str
+        Where alpha's ``alpha_sigma`` column comes from: ``"video"`` (the RMS of
+        ``residual``) or ``"thesis"`` (:data:`ALPHA_SIGMA_RAD`); ``""`` without alpha.
     bridged_share : mapping of str to float
         Per angle (``phi``, ``alpha``, ``gamma``): the share of its samples
         that rest on bridged or missing input (:func:`input_share`).
@@ -509,6 +516,7 @@ class BodyAngles:
     led_offset_rad: float = float("nan")
     residual: AngleResidual | None = None
     bridged_share: Mapping[str, float] = field(default_factory=dict)
+    alpha_sigma_from: str = ""
 
     def summary(self) -> dict[str, Any]:
         """Key figures for ``summary.json`` (rad, m, s)."""
@@ -528,6 +536,8 @@ class BodyAngles:
                                "max_out_of_plane_rad": pend.max_out_of_plane_rad}
         if self.residual is not None:
             out["alpha_gamma_phi"] = self.residual.to_dict()
+        if self.alpha is not None and "alpha_sigma" in self.alpha.data.columns:
+            out["alpha_sigma"] = {"rad": float(self.alpha.column("alpha_sigma")[0]), "from": self.alpha_sigma_from}
         return out
 
 
@@ -638,11 +648,13 @@ def measure_body_angles(
         alpha = _ship_heading_alpha(person_imu, deck, facing=facing, R_body_from_sensor=R_bs)
         shares["alpha"] = input_share(person_imu, alpha.column("alpha"))
     if led_points is None:
-        return BodyAngles(facing, phi, alpha, bridged_share=shares)
+        with_sigma, how = _with_sigma(alpha, None, min_led_points)
+        return BodyAngles(facing, phi, with_sigma, bridged_share=shares, alpha_sigma_from=how)
     ankle = np.asarray(ankle_m, dtype=np.float64)
     sel = subject_led_segment(led_points, ankle)
     if sel.sum() < min_led_points:
-        return BodyAngles(facing, phi, alpha, n_led_points=0, bridged_share=shares)
+        with_sigma, how = _with_sigma(alpha, None, min_led_points)
+        return BodyAngles(facing, phi, with_sigma, n_led_points=0, bridged_share=shares, alpha_sigma_from=how)
     led = led_points.replace(data=led_points.data[sel])
     sig_cols = ("sigma_x", "sigma_y", "sigma_z")
     sigma = (np.stack([led.column(c) for c in sig_cols], axis=1)
@@ -664,7 +676,24 @@ def measure_body_angles(
         ok = np.isfinite(a) & np.isfinite(f)
         residual = check_alpha_gamma_phi(a[ok], gamma.column("gamma")[ok], f[ok])
     shares["gamma"] = input_share(led, gamma.column("gamma"))
-    return BodyAngles(facing, phi, alpha, gamma, led, int(sel.sum()), pend, offset, residual, shares)
+    alpha, how = _with_sigma(alpha, residual, min_led_points)
+    return BodyAngles(facing, phi, alpha, gamma, led, int(sel.sum()), pend, offset, residual, shares, how)
+
+
+def _with_sigma(alpha: Stream | None, residual: AngleResidual | None, min_n: int) -> tuple[Stream | None, str]:
+    """alpha with its ``alpha_sigma`` column, and where that came from.
+
+    Where the video measures the lean too, alpha's sigma is the RMS of ``alpha - (gamma + phi)``: the
+    disagreement of two independent measurements of one angle, the MTx's attitude error, its clock tie and
+    the lean's slow drift among it (one sigma for the record: that error is slow). All of it is charged to
+    alpha, which overstates alpha's share by what gamma and the deck's attitude add; how the three share it
+    is not known. Without the video (or with fewer than ``min_n`` common instants), the thesis' figure.
+    """
+    if alpha is None:
+        return None, ""
+    video = residual is not None and residual.n >= min_n and residual.rms > 0
+    sigma, how = (residual.rms, "video") if video and residual is not None else (ALPHA_SIGMA_RAD, "thesis")
+    return alpha.with_columns({"alpha_sigma": np.full(len(alpha), sigma)}, {"alpha_sigma": "rad"}), how
 
 
 def _check_rotation(name: str, R: Any) -> NDArray[np.float64]:

@@ -26,7 +26,7 @@ from ..errors import ParameterError, ProcessingError
 from ..photogrammetry.camera import CameraModel, CameraPose
 from ..types import Stream
 from .com import estimate_com, summarise_static_com
-from .segments import MARKERS, N_MARKERS
+from .segments import MARKERS, N_MARKERS, mass_fractions, segment_weights
 from .static_capture import DetectOptions, MatchOptions, reconstruct_static_capture
 from .static_labels import LabelFixes, LabelOptions
 
@@ -71,11 +71,16 @@ class CaptureOptions:
 
 @dataclass(frozen=True)
 class ComOptions:
-    """Gap filling before the CoM (:func:`~trialproc.biomech.com.estimate_com`)."""
+    """Gap filling before the CoM (:func:`~trialproc.biomech.com.estimate_com`), and how far each marker may sit
+    from its landmark (``placement_sd_m``, m: the CoM heights' sigma, :func:`static_com`)."""
 
     fill_gaps: bool
     method: str
     max_gap: int | None
+    placement_sd_m: float = 0.01
+
+    def __post_init__(self) -> None:
+        check_positive("placement_sd_m", self.placement_sd_m, strict=False)
 
 
 @dataclass(frozen=True)
@@ -240,13 +245,42 @@ def static_com(capture: StaticCapture, *, ankle_z_m: float, subject_height_m: fl
     elif st is not None:
         height = st.height_m + ANKLE_MARKER_FRACTION * subject_height_m
     nan3 = [None, None, None]
-    doc = {"com_height_m": height, "com_height_above_ankles_m": st.height_m if st else None,
+    sigmas = _height_sigmas(res.body_com, markers, options.placement_sd_m) if st is not None else (None, None)
+    # in the ship frame the height is above the surveyed deck, from a marker file above the ankle markers
+    sigma_sole = sigmas[0] if capture.in_ship_frame else sigmas[1]
+    doc = {"com_height_m": height, "com_height_sigma_m": sigma_sole if height is not None else None,
+           "com_height_above_ankles_m": st.height_m if st else None,
+           "com_height_above_ankles_sigma_m": sigmas[1],
+           "placement_sd_m": options.placement_sd_m,
            "ankle_to_com_m": st.distance_m if st else None,
            "com_m": [float(v) for v in st.com_m] if st else nan3, "sd_m": [float(v) for v in st.sd_m] if st else nan3,
            "n_frames": res.n_frames, "n_valid_frames": st.n_frames if st else 0, "missing_markers": missing,
            "describe_missing": res.describe_missing(), **capture.info, "per_frame": res.to_dict()}
-    summary = {"com_height_m": height, "com_height_above_ankles_m": doc["com_height_above_ankles_m"],
+    summary = {"com_height_m": height, "com_height_sigma_m": doc["com_height_sigma_m"],
+               "com_height_above_ankles_m": doc["com_height_above_ankles_m"],
                "n_frames": res.n_frames, "missing_markers": missing, "source": doc["source"]}
     if "label_fit_rms_m" in capture.info:
         summary["label_fit_rms_m"] = capture.info["label_fit_rms_m"]
     return StaticComResult(doc, _markers_stream(capture), summary)
+
+
+def _height_sigmas(body_com: Array, markers: Array, placement_sd_m: float) -> tuple[float, float]:
+    """Sigmas of the CoM height above the sole and above the ankle markers, m.
+
+    The body CoM is a fixed linear combination of the markers (``c = mass_fractions @ segment_weights``):
+    a marker ``placement_sd_m`` off its landmark in each direction, independently of the others, moves the
+    height by ``placement_sd_m * sqrt(sum c_k^2)`` (above the ankles ``c`` less half of each ankle marker,
+    which dominate it). The frames' scatter of the height over ``sqrt(n)`` is added for the measurement.
+    Winter's segment parameters themselves are taken as the subject's: how far an individual's segments
+    differ from his table is in neither term.
+    """
+    c = mass_fractions() @ segment_weights()
+    c_ankles = c.copy()
+    c_ankles[:2] -= 0.5
+    ankle = 0.5 * (markers[:, 0, 2] + markers[:, 1, 2])
+    out = []
+    for coef, h in ((c, body_com[:, 2]), (c_ankles, body_com[:, 2] - ankle)):
+        ok = np.isfinite(h)
+        frames = float(np.std(h[ok]) / np.sqrt(ok.sum())) if ok.sum() > 1 else 0.0
+        out.append(float(np.hypot(placement_sd_m * np.sqrt(np.sum(coef**2)), frames)))
+    return out[0], out[1]

@@ -222,18 +222,39 @@ def _decompress_errors() -> tuple[type[BaseException], ...]:
     return tuple(errs)
 
 
+#: the largest record or decompressed chunk read, bytes
+_RECORD_LIMIT = 1 << 28
+
+
+def _zstd_content_size(chunk: Any) -> int:
+    """The decompressed size a zstd chunk's frame header states (what the decompressor allocates), or -1."""
+    if chunk.compression != "zstd":
+        return -1
+    import zstandard
+
+    return int(zstandard.frame_content_size(chunk.data))
+
+
 def _iter_records(data: bytes, path: Path, damage: DamageCounter, strict: bool) -> list[Any]:
     """Every record of an MCAP file in order, stopping (and counting) at the first damage."""
     from mcap.exceptions import McapError
-    from mcap.stream_reader import StreamReader
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader, breakup_chunk
 
     fh = io.BytesIO(data)
     records: list[Any] = []
     broken: tuple[type[BaseException], ...] = (McapError, struct.error, ValueError, EOFError, RuntimeError,
                                                KeyError, IndexError, OverflowError, *_decompress_errors())
     try:
-        for rec in StreamReader(fh, validate_crcs=True, record_size_limit=1 << 28).records:
-            records.append(rec)
+        for rec in StreamReader(fh, emit_chunks=True, validate_crcs=True, record_size_limit=_RECORD_LIMIT).records:
+            if not isinstance(rec, Chunk):
+                records.append(rec)
+                continue
+            # a damaged size field would have the decompressor allocate it: 2^64 bytes, a MemoryError
+            size = max(rec.uncompressed_size, _zstd_content_size(rec))
+            if not 0 <= size <= _RECORD_LIMIT:
+                raise ValueError(f"a chunk claims {size} bytes uncompressed (at most {_RECORD_LIMIT} are read)")
+            records.extend(breakup_chunk(rec, validate_crc=True))
     except broken as err:
         where = fh.tell()
         what = f"MCAP damaged ({type(err).__name__}: {err})"

@@ -1,6 +1,7 @@
 """``out/static_com.json``: the static capture's centre of mass (stage ``static_com``).
 
-Schema: ``{"com_height_m" (above the sole, or null), "com_height_above_ankles_m",
+Schema: ``{"com_height_m" (above the sole, or null), "com_height_sigma_m", "com_height_above_ankles_m",
+"com_height_above_ankles_sigma_m", "placement_sd_m",
 "ankle_to_com_m", "com_m" [x, y, z], "sd_m" [x, y, z], "n_frames",
 "n_valid_frames", "missing_markers", "describe_missing", "source", ...,
 "per_frame": {...}}``; null where no frame had every marker.

@@ -45,6 +45,19 @@ lens hierarchy, and stay only when the data ask for them:
    choices on weaker (left) and stronger (right) evidence; ``fix=["k3"]``
    gives the held model.
 
+6. a term the data leave out is held at 0, not known to be 0: a lens with a
+   k3 of a few hundredths, below what the views ask for, moves k1 and k2 by
+   what they absorb of it, and their sigmas, computed as if the hold were
+   exact, do not contain that. So for each held group the hierarchy would
+   try next (:func:`held_candidates`) the camera is adjusted once more with
+   it freed, and every kept parameter's variance gains the shift that makes,
+   squared, and what freeing it adds to its formal variance (a term is held
+   just when the views put it near 0, so the shift alone falls short of the
+   bias a term that is there makes). On synthetic boards through a lens with
+   k3 = -0.02 (held on 19 of 24 sets of 11 views, exact corners with 0.085 px
+   of noise) k2's errors were 1.94 sigmas RMS with a mean of -1.35, and are
+   0.63 (k1 1.26 -> 0.75), as with every term adjusted (0.64).
+
 A term the user fixes (``fix``) is never tried and stays at 0 (or at the
 initial camera's value). ``terms="free"`` adjusts every term, as OpenCV's
 flags 0 do.
@@ -66,7 +79,8 @@ import numpy as np
 from ..errors import ParameterError
 
 __all__ = ["DISTORTION_TERMS", "RATIONAL_TERMS", "ALL_TERMS", "LensModel", "term_flags", "check_terms",
-           "choose_terms", "model_terms", "MODELS", "jackknife_sigmas"]
+           "choose_terms", "model_terms", "MODELS", "jackknife_sigmas",
+           "held_candidates", "droppable_groups"]
 
 #: distortion terms of the standard model in the order they are tried
 DISTORTION_TERMS = ("k1", "k2", "p1", "p2", "k3")
@@ -183,6 +197,22 @@ def choose_terms(fit: Fit, fix: Sequence[str] = (), model: str = "standard") -> 
     user = f"; fixed by the user: {' '.join(fix)}" if fix else ""
     reason = f"terms chosen by AIC: {said or 'none tried'}{user}"
     return LensModel(free, fixed, reason, steps)
+
+
+def held_candidates(lens: LensModel, model: str = "standard", fix: Sequence[str] = ()) -> list[tuple[str, ...]]:
+    """The held groups the hierarchy would try next: every term held, none fixed by the user, the term it
+    needs adjusted (k2 after k1, k3 and k4-k6 after k2, p1 + p2 any time)."""
+    known = model_terms(model)
+    return [g for g in _GROUPS if all(t in known and t in lens.fixed and t not in fix for t in g)
+            and (g[0] not in _NEEDS or _NEEDS[g[0]] in lens.free)]
+
+
+def droppable_groups(lens: LensModel, model: str = "standard") -> list[tuple[str, ...]]:
+    """The adjusted groups the hierarchy could hold again: no other adjusted term needs them (k1 only without
+    k2, k2 only without k3 and k4-k6)."""
+    known = model_terms(model)
+    needed = {_NEEDS[g[0]] for g in _GROUPS if g[0] in _NEEDS and g[0] in lens.free}
+    return [g for g in _GROUPS if all(t in known and t in lens.free for t in g) and g[0] not in needed]
 
 
 def jackknife_sigmas(loo: Sequence[Mapping[str, float]], names: Sequence[str]) -> dict[str, float]:

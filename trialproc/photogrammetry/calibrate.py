@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -42,6 +42,8 @@ from .calib_model import (
     LensModel,
     check_terms,
     choose_terms,
+    droppable_groups,
+    held_candidates,
     jackknife_sigmas,
     model_terms,
     term_flags,
@@ -606,6 +608,53 @@ def _unsupported(adj: _Adjust, rest: Sequence[TargetView], free: Sequence[str],
     return None
 
 
+#: a neighbouring lens model within this many units of quasi-AIC of the chosen one has "substantial support"
+#: (Burnham and Anderson 2002, 2.6): its spread from the chosen one goes into the sigmas
+SUPPORT_QAIC = 2.0
+
+
+def _supported_sigmas(adj: _Adjust, views: Sequence[TargetView], lens: LensModel, rms: float,
+                      values: Mapping[str, float], sig: dict[str, float], formal: Mapping[str, float],
+                      fix: Sequence[str]) -> tuple[dict[str, float], LensModel]:
+    """Sigmas of a data-chosen lens model that cover the choice itself (:mod:`.calib_model`, item 6).
+
+    The neighbours of the chosen model are adjusted too: each group the hierarchy would try next freed
+    (:func:`~.calib_model.held_candidates`; not one the AIC kept and a single view then decided), and each
+    adjusted group it could hold again held (:func:`~.calib_model.droppable_groups`). A neighbour the views
+    support about as well, within :data:`SUPPORT_QAIC` of the chosen model by the quasi-AIC
+    ``N ln(SSR) / c + 2 q`` (``c``, the overdispersion of the corners, is the chosen model's median
+    ``(sigma / formal sigma)^2``, at least 1: the corners of a view share their errors), could as well be the
+    lens: every parameter's variance gains the shift to it, squared, and what it adds to the variance. A
+    neighbour's sigmas are its formal ones widened as the chosen model's are.
+    """
+    n = 2 * sum(len(v.image_points) for v in views)
+    K, dist = _params_matrix(dict(values), adj.model)
+    kept_by_aic = {t for st in lens.steps if st.get("kept") for t in str(st["term"]).split("+")}
+    widen = {k: sig[k] / formal[k] for k in sig if formal.get(k, 0.0) > 0}
+    c = max(float(np.median([x**2 for x in widen.values()])) if widen else 1.0, 1.0)
+    known = model_terms(adj.model)
+    add = [g for g in held_candidates(lens, adj.model, fix) if not any(t in kept_by_aic for t in g)]
+    var = {k: v**2 for k, v in sig.items()}
+    said = []
+    for group, more in [(g, True) for g in add] + [(g, False) for g in droppable_groups(lens, adj.model)]:
+        free = (tuple(t for t in known if t in lens.free or t in group) if more
+                else tuple(t for t in known if t in lens.free and t not in group))
+        start = np.where([t in free for t in known], dist, 0.0)  # a held term is held at 0, not where it was
+        r2, K2, d2, std2, _ = adj.fit(views, free, guess=(K, start))
+        dq = n * np.log(max(r2, 1e-12) ** 2 / max(rms, 1e-12) ** 2) / c + 2 * (len(free) - len(lens.free))
+        if dq > SUPPORT_QAIC:
+            continue
+        v2, s2 = _params(K2, d2, std2)
+        for k in var:
+            var[k] += max((s2.get(k, 0.0) * widen.get(k, 1.0)) ** 2 - sig[k] ** 2, 0.0) + (v2[k] - values[k]) ** 2
+        said.append(f"{'+'.join(group)} {'freed' if more else 'held'} {dq:+.1f}")
+    if not said:
+        return sig, lens
+    note = f"; sigmas widened to the lens models the views support as well (quasi-AIC, c {c:.1f}: {', '.join(said)})"
+    return {k: float(np.sqrt(v)) for k, v in var.items()}, LensModel(lens.free, lens.fixed, lens.reason + note,
+                                                                       lens.steps)
+
+
 #: significant digits of a stated sigma: far more than a sigma is known to (about 20 % from a dozen views), few
 #: enough that the last bits OpenCV's covariance inverse takes from the BLAS thread count do not reach the
 #: orientation, which weights the intrinsics by these sigmas
@@ -710,7 +759,10 @@ def calibrate_camera(
     st = _settle(adj, used, lens, (rms, K, dist, std), b.max_loo_shift, chosen)
     lens, (rms, K, dist, std), loo = st.lens, st.fit, st.loo
     formal = {k: _sig_digits(v) for k, v in _params(K, dist, std)[1].items() if v > 0}
-    sig = {k: _sig_digits(max(v, st.jackknife.get(k, 0.0))) for k, v in formal.items()}
+    sig = {k: max(v, st.jackknife.get(k, 0.0)) for k, v in formal.items()}
+    if chosen:
+        sig, lens = _supported_sigmas(adj, used, lens, rms, _params(K, dist, std)[0], sig, formal, held)
+    sig = {k: _sig_digits(v) for k, v in sig.items()}
     cam = CameraModel.from_opencv(K, dist, size, sigmas=sig)
     gates = check_gates(rms_px=rms, n_views=len(used), coverage=coverage_share(used, size, grid),
                         tilt_deg=_tilt(used), loo=loo, clamped=[v.label for v in used if v.window_clamped],

@@ -77,6 +77,9 @@ class SynthConfig:
     h264_crf : int
         x264's constant rate factor of every H.264 file (0-51; at 1080i with the default pixel noise 14
         gives about 25 Mbit/s, the top of AVCHD's range, 15 about 13 Mbit/s, 18 under 4 Mbit/s).
+    clock_drifts_ppm : tuple of float, optional
+        Rate error of the Xbus Master's clock and of each camera's, ppm (trial = offset + (1 + ppm 1e-6)
+        device). None draws them: the Xbus 20-45 ppm fast, each camera within +-40 ppm.
     """
 
     seed: int = 1
@@ -105,6 +108,7 @@ class SynthConfig:
     sync_led_m: tuple[float, float, float] = (2.6, 0.7, DECK_Z + 1.55)
     switch_led_m: tuple[float, float, float] = (1.5, -0.55, DECK_Z + 1.2)
     camera_rig: tuple[tuple[tuple[float, float, float], tuple[float, float, float]], ...] = CAMERA_RIG
+    clock_drifts_ppm: tuple[float, ...] | None = None
     extra: dict[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -126,6 +130,12 @@ class SynthConfig:
             check_option("field_orders", fo, ("tff", "bff"))
         if len(self.field_orders) != len(self.camera_rig):
             raise ParameterError("field_orders", f"one per camera ({len(self.camera_rig)}), got {self.field_orders}")
+        if self.clock_drifts_ppm is not None:
+            if len(self.clock_drifts_ppm) != 1 + len(self.camera_rig):
+                raise ParameterError("clock_drifts_ppm", f"one for the Xbus and one per camera "
+                                     f"({1 + len(self.camera_rig)}), got {self.clock_drifts_ppm}")
+            if not all(abs(d) <= 1000.0 for d in self.clock_drifts_ppm):
+                raise ParameterError("clock_drifts_ppm", f"each within +-1000 ppm, got {self.clock_drifts_ppm}")
 
     @property
     def n_cameras(self) -> int:

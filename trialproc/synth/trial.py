@@ -152,7 +152,10 @@ def _subject(cfg: SynthConfig, motion: Any, rng: np.random.Generator) -> tuple[A
 
     deck = point_motion(motion, np.asarray(cfg.ankle_position_m), name="subject")
     deck = deck.replace(data=deck.data.set_axis(deck.t - _MARGIN_S, axis=0).rename_axis("t"), source="truth:subject")
-    body = anthropometry(cfg.subject_mass_kg, cfg.subject_height_m)
+    # the subject sways with the CoM its markers give (Winter's model of the standing template, what a
+    # perfect static capture of it measures), not with a regression of its height that the capture never sees
+    body = anthropometry(cfg.subject_mass_kg, cfg.subject_height_m,
+                         com_above_ankle_m=template_com_above_ankle(cfg.subject_height_m))
     design = design_controller(body, wn=TRUE_MODEL["wn"], zeta=TRUE_MODEL["zeta"],
                                ff_kp_frac=TRUE_MODEL["ff_kp_frac"], ff_kd_frac=TRUE_MODEL["ff_kd_frac"])
     inputs = sway_inputs(deck, facing=cfg.facing)
@@ -174,6 +177,16 @@ def _subject(cfg: SynthConfig, motion: Any, rng: np.random.Generator) -> tuple[A
     return body, design, deck, sway, CubicSpline(t, gamma)
 
 
+def template_com_above_ankle(height_m: float) -> float:
+    """CoM height above the ankle markers of :func:`~trialproc.biomech.static_capture.standing_template`
+    (Winter's 14 segments, :func:`~trialproc.biomech.com.estimate_com`), m: 0.549 of the height."""
+    from ..biomech.com import estimate_com, summarise_static_com
+    from ..biomech.static_capture import standing_template
+
+    m = standing_template(height_m)[None]
+    return summarise_static_com(estimate_com(m), m).height_m
+
+
 def _clocks(cfg: SynthConfig, rng: np.random.Generator) -> dict[str, ClockMap]:
     """True clock of every device: trial = offset + rate * device (the ship IMU is the reference)."""
     c = {"ship": ClockMap(0.0, 1.0)}
@@ -181,6 +194,10 @@ def _clocks(cfg: SynthConfig, rng: np.random.Generator) -> dict[str, ClockMap]:
     for i in range(cfg.n_cameras):
         c[f"cam{i + 1}"] = ClockMap(-0.3 - 0.25 * i - float(rng.uniform(0.0, 0.2)),
                                     1.0 + float(rng.uniform(-40e-6, 40e-6)))
+    if cfg.clock_drifts_ppm is not None:  # drawn above all the same: the rest of the trial does not move
+        for dev, ppm in zip(["xbus"] + [f"cam{i + 1}" for i in range(cfg.n_cameras)], cfg.clock_drifts_ppm,
+                            strict=True):
+            c[dev] = ClockMap(c[dev].offset_s, 1.0 + 1e-6 * float(ppm))
     return c
 
 

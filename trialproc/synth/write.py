@@ -31,7 +31,7 @@ from ..io.streams import write_stream
 from ..photogrammetry.camera import CameraModel, describe_model
 from ..progress import ProgressFn, report
 from ..types import Stream
-from .render import Background, FieldRenderer, render_chessboard, render_video
+from .render import Background, FieldRenderer, render_video
 from .scene import SynthConfig, wand_home
 from .trial import CameraTruth, SynthTrial, camera_scenes
 
@@ -208,32 +208,24 @@ def chessboard_views(model: CameraModel, n_views: int, seed: int) -> list[NDArra
     return poses
 
 
-def _distortion_maps(model: CameraModel, pad: int) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
-    """For each distorted output pixel, where it comes from in an ideal (pinhole) image padded by ``pad`` px."""
-    import cv2
-
-    u, v = np.meshgrid(np.arange(model.width, dtype=np.float64), np.arange(model.height, dtype=np.float64))
-    pts = np.stack([u.ravel(), v.ravel()], axis=1)[:, None, :]
-    ideal = cv2.undistortPoints(pts, model.K, model.dist, P=model.K).reshape(model.height, model.width, 2)
-    return (ideal[..., 0] + pad).astype(np.float32), (ideal[..., 1] + pad).astype(np.float32)
-
-
 def _chessboard_frames(trial: SynthTrial, cam: CameraTruth) -> Iterator[NDArray[np.uint8]]:
-    import cv2
+    """The calibration clip: the board at each of :func:`chessboard_views`, held still for three frames.
+
+    Drawn by :class:`~trialproc.synth.calibration_media.CalibrationRenderer`: every sub-pixel's ray
+    undistorted exactly, so a corner is where the camera's own model puts it. (Drawn as a pinhole picture
+    quantised to 8 bits and then warped, the corners had moved by a few hundredths of a pixel with the
+    radius, enough for calibrations to keep a k3 five times the true one, 2-3 sigmas off.)
+    """
+    from .calibration_media import CalibrationRenderer
 
     m = cam.model
-    pad = int(0.15 * max(m.width, m.height))
-    mx, my = _distortion_maps(m, pad)
-    K_pad = m.K.copy()
-    K_pad[0, 2] += pad
-    K_pad[1, 2] += pad
+    renderer = CalibrationRenderer(m)
     s = _BOARD["square_m"]
     rng = np.random.default_rng([trial.config.seed, 13])
     for P in chessboard_views(m, trial.config.calibration_views, trial.config.seed + len(cam.id)):
-        H = K_pad @ np.column_stack([P[:, 0] * s, P[:, 1] * s, P[:, 3]])
-        ideal = render_chessboard(H, n_cols=_BOARD["cols"], n_rows=_BOARD["rows"], height=m.height + 2 * pad,
-                                  width=m.width + 2 * pad, supersample=2)
-        img = cv2.remap(ideal.astype(np.float32), mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        # the renderer's board starts at the first inner corner, one square in from the outer one
+        R, t = P[:, :3], P[:, 3] + P[:, :3] @ np.array([s, s, 0.0])
+        img = renderer.chessboard(R, t, n_cols=_BOARD["cols"], n_rows=_BOARD["rows"], square_m=s)
         for _ in range(3):  # the board is held still for a few frames
             noisy = img + rng.normal(scale=trial.config.pixel_noise, size=img.shape)
             yield np.clip(np.rint(noisy), 0, 255).astype(np.uint8)

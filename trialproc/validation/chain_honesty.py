@@ -205,9 +205,11 @@ def _posture_rows(out: Path, truth: Path) -> list[Row]:
                          None if par.get("sigma") is None else float(par["sigma"])))
     static = out / "static_com.json"
     if static.exists():
-        got = _json(static).get("com_height_above_ankles_m")
+        doc = _json(static)
+        got, sig = doc.get("com_height_above_ankles_m"), doc.get("com_height_above_ankles_sigma_m")
         if got is not None:
-            rows.append(("CoM above ankle (m)", float(got) - float(model["body"]["h"]), None))
+            rows.append(("CoM above ankle (m)", float(got) - float(model["body"]["h"]),
+                         None if sig is None else float(sig)))
     return rows
 
 

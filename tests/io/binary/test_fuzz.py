@@ -6,6 +6,7 @@ import os
 
 import numpy as np
 import pandas as pd
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -130,3 +131,16 @@ def test_mutated_bags(data: st.DataObject, strict: bool) -> None:
         return
     assert all(e.count > 0 for e in damage.kinds.values())
     assert all(np.all(np.diff(s.t) > 0) for s in log.devices.values())
+
+
+def test_a_chunk_whose_frame_claims_exabytes_is_damage_not_a_memory_error() -> None:
+    # found by test_mutated_bags: six bytes inserted after a chunk's zstd magic make its frame header state a
+    # content size of about 1.4e19 bytes, which the decompressor tried to allocate
+    i = BAG.find(b"\x28\xb5\x2f\xfd", 200) + 4
+    bad = BAG[:i] + bytes.fromhex("f29562d6127d") + BAG[i:]
+    log, damage = parse_ros2_mcap(bad, strict=False)
+    assert damage.kinds["bad_record"].count == 1
+    assert sum(len(s) for s in log.devices.values()) < sum(len(s) for s in parse_ros2_mcap(BAG)[0].devices.values())
+    with pytest.raises(TrialprocError, match=r"MCAP damaged \(ValueError: a chunk claims \d+ bytes uncompressed "
+                                             r"\(at most 268435456 are read\)\)"):
+        parse_ros2_mcap(bad, strict=True)

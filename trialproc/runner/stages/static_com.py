@@ -115,6 +115,10 @@ class StaticComParams:
     method: str = "linear"
     #: longest gap filled, frames (None: any)
     max_gap: int | None = None
+    #: how far a marker may sit from its landmark, m, each direction (the CoM heights' sigma): palpated
+    #: landmarks vary by up to 15-20 mm for the iliac spines and the greater trochanter, the worst of them
+    #: (Della Croce et al. 2005, a review), a few mm for bony prominences such as the malleoli
+    placement_sd_m: float = 0.01
     detect: DetectParams = field(default_factory=DetectParams)
     match: MatchParams = field(default_factory=MatchParams)
     label: LabelParams = field(default_factory=LabelParams)
@@ -127,7 +131,7 @@ class StaticComParams:
     def com_options(self) -> ComOptions:
         from ...biomech.static_com import ComOptions
 
-        return ComOptions(self.fill_gaps, self.method, self.max_gap)
+        return ComOptions(self.fill_gaps, self.method, self.max_gap, self.placement_sd_m)
 
 
 def _cameras(ctx: StageContext, ids: Sequence[str]) -> tuple[list[CameraModel], list[CameraPose]]:
