@@ -77,3 +77,24 @@ def test_the_judge_measures_camera_pose_errors_about_ship_axes(judged: dict[str,
 def test_the_judge_says_what_a_trial_without_outputs_lacks(judged: dict[str, dict[str, float]]) -> None:
     assert judged["LED position 3-D (m)"]["n_without_value"] == 1
     assert judged["gamma (rad)"]["n_without_value"] == 1
+
+
+def test_an_led_far_off_is_gross_only_when_its_sigma_does_not_reach_it(tmp_path: Path) -> None:
+    from trialproc.io.streams import write_stream
+    from trialproc.types import Stream
+
+    trial = tmp_path / "trial"
+    (trial / "out" / "streams").mkdir(parents=True)
+    shutil.copytree(SAMPLE / "truth", trial / "truth")
+    switch = np.asarray(json.loads((SAMPLE / "truth" / "config.json").read_text())["switch_led_m"])
+    # at the switch LED (before the wand is out): 6 cm off with 3 cm sigmas (a loosely tied clock: judged),
+    # 6 cm off with 1 mm sigmas (60 sigmas: gross), 1 m off with 3 cm sigmas (another LED: gross)
+    xyz = switch + np.array([[0.06, 0.0, 0.0], [0.06, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    sig = np.array([[0.03] * 3, [0.001] * 3, [0.03] * 3])
+    cols = {**{a: xyz[:, i] for i, a in enumerate("xyz")}, **{f"sigma_{a}": sig[:, i] for i, a in enumerate("xyz")}}
+    write_stream(Stream.from_arrays(np.array([0.90, 0.94, 0.98]), cols, {c: "m" for c in cols}, frame="ship",
+                                    source="points3d_led"), trial / "out" / "streams" / "points3d_led.parquet")
+    rows = [r for r in judge(trial) if r[0].startswith("LED")]
+    fixed = [r for r in rows if r[0] == "LED position 3-D, fixed (m)"]
+    assert [r[0] for r in rows].count("LED gross (m)") == 2 and len(fixed) == 3
+    assert fixed[0][1] == pytest.approx(0.06) and fixed[0][2] == 0.03

@@ -36,8 +36,10 @@ CoM above ankle            the static capture's estimate against the body the
                            sway was simulated with (no sigma stated)
 =========================  ====================================================
 
-A triangulated LED farther than :data:`MATCH_M` from every true LED is a gross
-error: counted in its own row (``LED gross``), not in the z figures. The
+A triangulated LED farther than :data:`MATCH_M` from every true LED, and farther
+than :data:`GROSS_SIGMAS` of its own sigmas, is a gross error: counted in its own
+row (``LED gross``), not in the z figures. (A moving LED whose camera clocks are
+tied loosely is centimetres off with a sigma to match: judged, not set aside.) The
 subject's LED (``points3d_subject``, at the same instants in
 ``points3d_led``) is judged through gamma.
 """
@@ -53,13 +55,15 @@ from numpy.typing import NDArray
 
 from ..io.streams import read_stream
 
-__all__ = ["judge", "MATCH_M", "Row"]
+__all__ = ["judge", "MATCH_M", "GROSS_SIGMAS", "Row"]
 
 Array = NDArray[np.float64]
 Row = tuple[str, float | None, float | None]
 
-#: a triangulated LED this far from every true LED is a gross error, m
+#: a triangulated LED this far from every true LED is a gross error, m ...
 MATCH_M = 0.05
+#: ... when it is also this many of its sigmas off
+GROSS_SIGMAS = 10.0
 
 
 def _json(p: Path) -> Any:
@@ -157,7 +161,7 @@ def _led_rows(out: Path, truth: Path) -> list[Row]:
         j = int(np.argmin(d))
         if not np.all(np.isfinite(xyz[i])):
             continue
-        if d[j] > MATCH_M:
+        if d[j] > max(MATCH_M, GROSS_SIGMAS * float(np.linalg.norm(sig[i]))):
             rows.append(("LED gross (m)", d[j], None))
             continue
         name = "LED position 3-D, fixed (m)" if j < 2 else "LED position 3-D, wand (m)"
