@@ -98,3 +98,14 @@ def test_an_led_far_off_is_gross_only_when_its_sigma_does_not_reach_it(tmp_path:
     fixed = [r for r in rows if r[0] == "LED position 3-D, fixed (m)"]
     assert [r[0] for r in rows].count("LED gross (m)") == 2 and len(fixed) == 3
     assert fixed[0][1] == pytest.approx(0.06) and fixed[0][2] == 0.03
+
+
+def test_the_judge_counts_a_rigid_camera_flagged_moved_or_vibrating(tmp_path: Path) -> None:
+    trial = tmp_path / "trial"
+    (trial / "out").mkdir(parents=True)
+    shutil.copytree(SAMPLE / "truth", trial / "truth")
+    stability = {"cam1": {"moved": False, "vibrating": False}, "cam2": {"moved": False, "vibrating": True},
+                 "cam3": {"moved": True, "vibrating": False}}
+    (trial / "out" / "summary.json").write_text(json.dumps({"orientation": {"stability": stability}}))
+    rows = [r for r in judge(trial) if r[0] == "rigid camera flagged (1) or not (0)"]
+    assert [r[1] for r in rows] == [0.0, 1.0, 1.0]

@@ -15,15 +15,19 @@ own geometry:
 
 Method
 ------
-For every frame, the target is searched in both fields (each with its rows
-doubled by linear interpolation, as the detectors expect square pixels; the
-points are mapped back to the field's rows). When both show it and the
-board's motion between them (:func:`board_displacement`: the coherent part
-of the corners' displacement, frame pixels) is at most ``still_px``, the
-board was still: the whole frame is one view (a progressive video always
-passes this test). When only one field shows the target, the frame is
-used if the detector finds it there and does not refuse it as combed.
-Otherwise every field that shows the target is a view of its own. All views enter **one** adjustment
+For every frame, the target is searched in the frame first. When the
+detector finds it there and does not refuse it as combed, each field's
+corners are refined from the frame's (``cornerSubPix`` on the field with its
+rows doubled by linear interpolation, as the detectors expect square pixels;
+the points mapped back to the field's rows), and when the board's motion
+between the two (:func:`board_displacement`: the coherent part of the
+corners' displacement, frame pixels) is at most ``still_px``, the board was
+still: the whole frame is one view (a progressive video always passes this
+test). Otherwise the target is searched in both fields on their own; when
+both show it still after all, or only one field shows it and the frame
+passed the comb check, the frame is the view, else every field that shows
+the target is a view of its own. (A still board costs one search, not three:
+the interior stage's detections took 2.5 times as long.) All views enter **one** adjustment
 (:func:`trialproc.photogrammetry.calibrate.calibrate_camera`, the board
 cases' own) in *half-frame coordinates* ``(u, v / 2)``: there a field point is
 ``(u, r + p / 2)``, both fields and the frames follow the single camera
@@ -303,6 +307,13 @@ def detect_media_views(
     if img.ndim != 2 or img.shape[0] % 2:
         raise ParameterError("frame", f"must be a grey frame with an even number of rows, got shape {img.shape}")
     size = (int(img.shape[1]), int(img.shape[0]))
+    first = None
+    if mode == "auto":  # a still board (most frames of a calibration clip): the frame, its fields only checked
+        first = _detect(img, target, label, near)
+        if first is not None:
+            fields = [_refined_field(img, p, first, f"{label}.{('top', 'bottom')[p]}") for p in (0, 1)]
+            if board_displacement(*fields) <= still_px:
+                return [MediaView(first, "frame")], True
     top = _detect_field(img, 0, target, f"{label}.top", near)
     # the second field is 20 ms later: its board is where the first field's was, give or take its motion
     bottom = _detect_field(img, 1, target, f"{label}.bottom",
@@ -312,10 +323,27 @@ def detect_media_views(
     if top is not None and bottom is not None:
         still = board_displacement(top, bottom) <= still_px
     if mode == "auto" and still is not False and seen:
-        v = _detect(img, target, label, _near(seen, size))  # the detector's own comb check refuses a combed frame
+        # the detector's own comb check refuses a combed frame
+        v = first if first is not None else _detect(img, target, label, _near(seen, size))
         if v is not None:
             return [MediaView(v, "frame")], still
     return seen, still
+
+
+def _refined_field(frame: NDArray[Any], parity: int, view: TargetView, label: str) -> TargetView:
+    """Field ``parity``'s corners refined from the frame's (``cornerSubPix`` on the field with its rows doubled,
+    :func:`_detect_field`'s picture; frame row ``v`` is its row ``v - parity + 0.5``), in field pixels."""
+    import cv2
+
+    field = np.ascontiguousarray(frame[parity::2])
+    up = cv2.resize(field, (field.shape[1], 2 * field.shape[0]), interpolation=cv2.INTER_LINEAR)
+    start = view.image_points.astype(np.float32).copy()
+    start[:, 1] += 0.5 - parity
+    w = max(int(view.subpix_window), 2)
+    crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 30, 0.1)  # as the detector refines
+    pts = np.asarray(cv2.cornerSubPix(up, start.reshape(-1, 1, 2), (w, w), (-1, -1), crit), np.float64).reshape(-1, 2)
+    pts[:, 1] = (pts[:, 1] - 0.5) / 2
+    return dataclasses.replace(view, label=label, image_points=pts, image_size=(field.shape[1], field.shape[0]))
 
 
 def _select(views: Sequence[MediaView], max_views: int) -> list[MediaView]:

@@ -33,7 +33,10 @@ gamma, alpha               the angle streams against the true sway, one row
 wn, zeta, delay_s, ff_*    the identification's parameters against the
                            subject's true controller
 CoM above ankle            the static capture's estimate against the body the
-                           sway was simulated with (no sigma stated)
+                           sway was simulated with, against
+                           ``com_height_above_ankles_sigma_m``
+rigid camera flagged       per camera, 1 when the stability check says the
+                           (rigid) synthetic rig moved or vibrated, else 0
 =========================  ====================================================
 
 A triangulated LED farther than :data:`MATCH_M` from every true LED, and farther
@@ -217,6 +220,14 @@ def _posture_rows(out: Path, truth: Path) -> list[Row]:
     return rows
 
 
+def _rig_rows(out: Path) -> list[Row]:
+    """One row per camera: 1 when the stability check flagged the (rigid) synthetic rig moved or vibrating."""
+    summary = _json(out / "summary.json") if (out / "summary.json").exists() else {}
+    stability = summary.get("orientation", {}).get("stability", {})
+    return [("rigid camera flagged (1) or not (0)", float(bool(v.get("moved")) or bool(v.get("vibrating"))), None)
+            for v in stability.values()]
+
+
 def judge(trial: str | Path, out: str | Path | None = None) -> list[Row]:
     """Rows ``(quantity, error, sigma)`` of one processed synthetic trial (``out`` defaults to ``trial/out``)."""
     trial = Path(trial)
@@ -224,4 +235,4 @@ def judge(trial: str | Path, out: str | Path | None = None) -> list[Row]:
     t = trial / "truth"
     duration = float(_json(t / "config.json")["duration_s"])
     return (_clock_rows(o, t, duration) + _camera_rows(o, t) + _led_rows(o, t) + _angle_rows(o, t)
-            + _posture_rows(o, t))
+            + _posture_rows(o, t) + _rig_rows(o))
