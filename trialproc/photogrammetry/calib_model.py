@@ -45,18 +45,22 @@ lens hierarchy, and stay only when the data ask for them:
    choices on weaker (left) and stronger (right) evidence; ``fix=["k3"]``
    gives the held model.
 
-6. a term the data leave out is held at 0, not known to be 0: a lens with a
-   k3 of a few hundredths, below what the views ask for, moves k1 and k2 by
-   what they absorb of it, and their sigmas, computed as if the hold were
-   exact, do not contain that. So for each held group the hierarchy would
-   try next (:func:`held_candidates`) the camera is adjusted once more with
-   it freed, and every kept parameter's variance gains the shift that makes,
-   squared, and what freeing it adds to its formal variance (a term is held
-   just when the views put it near 0, so the shift alone falls short of the
-   bias a term that is there makes). On synthetic boards through a lens with
-   k3 = -0.02 (held on 19 of 24 sets of 11 views, exact corners with 0.085 px
-   of noise) k2's errors were 1.94 sigmas RMS with a mean of -1.35, and are
-   0.63 (k1 1.26 -> 0.75), as with every term adjusted (0.64).
+6. a term the data leave out is held at 0, not known to be 0, and a term
+   kept only just might as well not be there; the kept terms' sigmas,
+   computed as if the model were known, contain neither (a lens with a k3
+   of a few hundredths moves k1 and k2 by what they absorb of it). So the
+   neighbours of the chosen model are adjusted too, each held group the
+   hierarchy would try next freed (:func:`held_candidates`) and each
+   adjusted group it could hold again held (:func:`droppable_groups`), and
+   one the views support within 2 of quasi-AIC (Burnham and Anderson's
+   "substantial support"; ``N ln(SSR) / c + 2 q`` with ``c`` the corners'
+   overdispersion, the chosen model's median ``(sigma / formal sigma)^2``)
+   could as well be the lens: every parameter's variance gains the shift to
+   it, squared, and what it adds to the variance
+   (:func:`~.calibrate.calibrate_camera`). On 24 sets of 11 exact views with
+   0.085 px of noise through a lens with k3 = -0.02 (held on 19), k2's
+   errors were 1.94 sigmas RMS with a mean of -1.35, and are 0.48 (k1 1.26
+   -> 0.64), as with every term adjusted (k2 0.64, k1 0.76).
 
 A term the user fixes (``fix``) is never tried and stays at 0 (or at the
 initial camera's value). ``terms="free"`` adjusts every term, as OpenCV's
