@@ -8,7 +8,13 @@ import pytest
 from trialproc.manifest import ModelInfo
 from trialproc.posture import anthropometry
 from trialproc.posture.trial import analyse_posture
-from trialproc.validation.posture_honesty import TruthModel, slowest_decay, synthetic_lean_case, z_table
+from trialproc.validation.posture_honesty import (
+    TruthModel,
+    slowest_decay,
+    synthetic_lean_case,
+    z_table,
+    z_table_lines,
+)
 
 
 def _fit(seed: int, duration_s: float, truth: TruthModel) -> list[tuple[str, float | None, float | None]]:
@@ -42,8 +48,12 @@ def _check(rows: list[tuple[str, float | None, float | None]], per_quantity: tup
 
 
 def test_z_table_counts_what_it_is_given():
-    rows = [("a", 1.0, 1.0), ("a", -3.0, 1.0), ("a", 0.5, 0.25), ("a", None, None), ("b", 0.0, 0.0), ("c", 0.2, None)]
+    rows = [("a", 1.0, 1.0), ("a", -3.0, 1.0), ("a", 0.5, 0.25), ("a", None, None), ("b", 0.0, 0.0), ("c", 0.2, None),
+            ("d", 3.2, 1.0), ("d", 3.6, 1.0), ("d", 0.1, 1.0), ("d", 0.0, 1.0)]
     t = z_table(rows)
+    assert t["d"]["share_beyond_3"] == 0.5 and t["d"]["share_beyond_3_5"] == 0.25
+    assert z_table_lines(t)[0].split() == ["quantity", "n", "error", "RMS", "z", "RMS", "max|z|", ">3", ">3.5", "no",
+                                           "value", "sigma", "0"]
     assert t["a"]["n"] == 3 and t["a"]["n_without_value"] == 1
     assert t["a"]["z_rms"] == pytest.approx(np.sqrt((1 + 9 + 4) / 3)) and t["a"]["max_abs_z"] == 3.0
     assert t["a"]["share_beyond_3"] == 0.0 and t["a"]["error_rms"] == pytest.approx(np.sqrt((1 + 9 + 0.25) / 3))

@@ -226,7 +226,8 @@ def synthetic_lean_case(
 
 
 def z_table(rows: Iterable[tuple[str, float | None, float | None]]) -> dict[str, dict[str, float]]:
-    """Per quantity: ``n, error_rms, z_rms, max_abs_z, share_beyond_3, n_without_value, n_sigma_zero``.
+    """Per quantity: ``n, error_rms, z_rms, max_abs_z, share_beyond_3, share_beyond_3_5, n_without_value,
+    n_sigma_zero``.
 
     ``rows`` holds ``(quantity, error, sigma)``; an error of None is an
     estimate without a value (not identifiable), not counted in the figures;
@@ -248,6 +249,7 @@ def z_table(rows: Iterable[tuple[str, float | None, float | None]]) -> dict[str,
             "z_rms": float(np.sqrt(np.mean(zf**2))) if zf.size else float("nan"),
             "max_abs_z": float(np.max(np.abs(zf))) if zf.size else float("nan"),
             "share_beyond_3": float(np.mean(np.abs(zf) > 3)) if zf.size else float("nan"),
+            "share_beyond_3_5": float(np.mean(np.abs(zf) > 3.5)) if zf.size else float("nan"),
             "n_without_value": float(sum(1 for p in pairs if p[0] is None)),
             "n_sigma_zero": float(np.sum(s == 0)),
         }
@@ -257,9 +259,9 @@ def z_table(rows: Iterable[tuple[str, float | None, float | None]]) -> dict[str,
 def z_table_lines(table: dict[str, dict[str, float]], *, name_width: int = 26) -> list[str]:
     """:func:`z_table` as printed lines (a header, then one per quantity), for the honesty benchmarks."""
     lines = [f"{'quantity':<{name_width}} {'n':>6} {'error RMS':>11} {'z RMS':>7} {'max|z|':>7} {'>3':>6} "
-             f"{'no value':>8} {'sigma 0':>7}"]
+             f"{'>3.5':>6} {'no value':>8} {'sigma 0':>7}"]
     for name, t in table.items():
         lines.append(f"{name:<{name_width}} {t['n']:>6.0f} {t['error_rms']:>11.4g} {t['z_rms']:>7.2f} "
-                     f"{t['max_abs_z']:>7.2f} {100 * t['share_beyond_3']:>5.1f}% {t['n_without_value']:>8.0f} "
-                     f"{t['n_sigma_zero']:>7.0f}")
+                     f"{t['max_abs_z']:>7.2f} {100 * t['share_beyond_3']:>5.1f}% "
+                     f"{100 * t['share_beyond_3_5']:>5.1f}% {t['n_without_value']:>8.0f} {t['n_sigma_zero']:>7.0f}")
     return lines
