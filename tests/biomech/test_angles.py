@@ -368,8 +368,9 @@ def test_alpha_s_sigma_is_its_disagreement_with_the_video_and_the_thesis_figure_
     from trialproc.biomech.angles import ALPHA_SIGMA_RAD, measure_body_angles
 
     s = _scene("port", yaw=0.7)
-    # the MTx's attitude drifts slowly about the sway axis (world frame, yaw 0.7): alpha is off by err
-    err = 0.002 + 0.003 * np.sin(2 * np.pi * 0.05 * s["t"])
+    # the MTx's attitude drifts slowly about the sway axis (world frame, yaw 0.7): alpha is off by err, worse
+    # than the thesis' 0.15 deg
+    err = 0.004 + 0.003 * np.sin(2 * np.pi * 0.05 * s["t"])
     axis_world = _rot(np.array([0.0, 0.0, 1.0]), np.array([0.7]))[0] @ np.cross(FACING["port"], [0.0, 0.0, 1.0])
     R = _rot(axis_world, err) @ s["R_ws"]
     imu = _imu_stream(s["t"], R)
@@ -380,6 +381,13 @@ def test_alpha_s_sigma_is_its_disagreement_with_the_video_and_the_thesis_figure_
     np.testing.assert_allclose(res.alpha.column("alpha_sigma"), rms, rtol=1e-3)
     assert res.alpha.units["alpha_sigma"] == "rad"
     assert res.summary()["alpha_sigma"] == {"rad": pytest.approx(rms, rel=1e-3), "from": "video"}
+    # a residual smaller than the thesis' figure does not make alpha better than it
+    small = _imu_stream(s["t"], _rot(axis_world, 0.2 * err) @ s["R_ws"])
+    res = measure_body_angles(_deck_stream(s), facing="port", person_imu=small,
+                              R_body_from_sensor=R_BODY_FROM_SENSOR, led_points=_led_stream(s["t"], s["led"]),
+                              ankle_m=ANKLE)
+    assert res.residual.rms < ALPHA_SIGMA_RAD and res.summary()["alpha_sigma"] == {"rad": ALPHA_SIGMA_RAD,
+                                                                                   "from": "thesis"}
     alone = measure_body_angles(_deck_stream(s), facing="port", person_imu=imu, R_body_from_sensor=R_BODY_FROM_SENSOR)
     assert np.all(alone.alpha.column("alpha_sigma") == ALPHA_SIGMA_RAD) and alone.alpha_sigma_from == "thesis"
     assert abs(ALPHA_SIGMA_RAD - 0.0026180) < 1e-7  # 0.15 deg

@@ -500,7 +500,8 @@ class BodyAngles:
         ``alpha - (gamma + phi)`` at gamma's instants (needs alpha and gamma).
     alpha_sigma_from : str
         Where alpha's ``alpha_sigma`` column comes from: ``"video"`` (the RMS of
-        ``residual``) or ``"thesis"`` (:data:`ALPHA_SIGMA_RAD`); ``""`` without alpha.
+        ``residual``, when larger than the thesis' figure) or ``"thesis"``
+        (:data:`ALPHA_SIGMA_RAD`); ``""`` without alpha.
     bridged_share : mapping of str to float
         Per angle (``phi``, ``alpha``, ``gamma``): the share of its samples
         that rest on bridged or missing input (:func:`input_share`).
@@ -683,15 +684,19 @@ def measure_body_angles(
 def _with_sigma(alpha: Stream | None, residual: AngleResidual | None, min_n: int) -> tuple[Stream | None, str]:
     """alpha with its ``alpha_sigma`` column, and where that came from.
 
-    Where the video measures the lean too, alpha's sigma is the RMS of ``alpha - (gamma + phi)``: the
-    disagreement of two independent measurements of one angle, the MTx's attitude error, its clock tie and
-    the lean's slow drift among it (one sigma for the record: that error is slow). All of it is charged to
-    alpha, which overstates alpha's share by what gamma and the deck's attitude add; how the three share it
-    is not known. Without the video (or with fewer than ``min_n`` common instants), the thesis' figure.
+    The MTx's attitude is good to the thesis' 0.15 deg (:data:`ALPHA_SIGMA_RAD`), an error that wanders
+    over tens of seconds. Where the video measures the lean too, the RMS of ``alpha - (gamma + phi)``, the
+    disagreement of two independent measurements of one angle (the attitude error, the clock tie and the
+    lean's drift among it), can say it is worse: alpha's sigma is the larger of the two (one for the
+    record, the error being slow). All of the residual is charged to alpha, which overstates alpha's share
+    by what gamma and the deck's attitude add; how the three share it is not known. It cannot say alpha is
+    better: over the subject's few seconds of a short trial it is about one sample of the slow error, and
+    came out 2-5 times smaller than alpha's error on some 20 s trials. Without the video (or with fewer
+    than ``min_n`` common instants), the thesis' figure.
     """
     if alpha is None:
         return None, ""
-    video = residual is not None and residual.n >= min_n and residual.rms > 0
+    video = residual is not None and residual.n >= min_n and residual.rms > ALPHA_SIGMA_RAD
     sigma, how = (residual.rms, "video") if video and residual is not None else (ALPHA_SIGMA_RAD, "thesis")
     return alpha.with_columns({"alpha_sigma": np.full(len(alpha), sigma)}, {"alpha_sigma": "rad"}), how
 
