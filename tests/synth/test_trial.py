@@ -177,3 +177,13 @@ def test_the_manifest_holds_the_survey_as_measured_not_the_truth(synthetic_trial
             z += list((s[name] - np.asarray(true)) / SURVEY_SIGMA_M)
         z.append((s["sync_switch_m"] - np.linalg.norm(np.subtract(c.sync_led_m, c.switch_led_m))) / DISTANCE_SIGMA_M)
     assert 0.85 < float(np.sqrt(np.mean(np.square(z)))) < 1.15 and max(map(abs, z)) < 4.5
+
+
+def test_the_subject_sways_with_the_com_its_markers_give(trial_obj):
+    from trialproc.biomech.com import estimate_com, summarise_static_com
+    from trialproc.biomech.static_capture import standing_template
+
+    m = standing_template(trial_obj.config.subject_height_m)[None]
+    winter = summarise_static_com(estimate_com(m), m).height_m  # what a perfect static capture measures
+    assert trial_obj.model["body"]["h"] == pytest.approx(winter, abs=1e-12)
+    assert winter / trial_obj.config.subject_height_m == pytest.approx(0.549, abs=0.001)
