@@ -227,6 +227,15 @@ def _detect(img: NDArray[Any], target: CalibrationTarget, label: str, near: Box 
                          subpix_window=target.subpix_window, label=label, near=near)
 
 
+def _doubled_field(frame: NDArray[Any], parity: int) -> tuple[NDArray[Any], NDArray[Any]]:
+    """Field ``parity`` of a frame and the field with its rows doubled (linear interpolation: field row ``r``
+    at row ``2 r + 0.5``), the picture the detectors and the corner refinement work on."""
+    import cv2
+
+    field = np.ascontiguousarray(frame[parity::2])
+    return field, cv2.resize(field, (field.shape[1], 2 * field.shape[0]), interpolation=cv2.INTER_LINEAR)
+
+
 def _detect_field(frame: NDArray[Any], parity: int, target: CalibrationTarget, label: str,
                   near: Box | None = None) -> TargetView | None:
     """The target in field ``parity``, found with its rows doubled (linear interpolation), in field pixels.
@@ -236,10 +245,7 @@ def _detect_field(frame: NDArray[Any], parity: int, target: CalibrationTarget, l
     field row ``r`` at row ``2 r + 0.5`` of the doubled picture. ``near`` is
     where a chessboard is searched first, in frame pixels.
     """
-    import cv2
-
-    field = np.ascontiguousarray(frame[parity::2])
-    up = cv2.resize(field, (field.shape[1], 2 * field.shape[0]), interpolation=cv2.INTER_LINEAR)
+    field, up = _doubled_field(frame, parity)
     v = _detect(up, target, label, near)
     if v is None:
         return None
@@ -335,8 +341,7 @@ def _refined_field(frame: NDArray[Any], parity: int, view: TargetView, label: st
     :func:`_detect_field`'s picture; frame row ``v`` is its row ``v - parity + 0.5``), in field pixels."""
     import cv2
 
-    field = np.ascontiguousarray(frame[parity::2])
-    up = cv2.resize(field, (field.shape[1], 2 * field.shape[0]), interpolation=cv2.INTER_LINEAR)
+    field, up = _doubled_field(frame, parity)
     start = view.image_points.astype(np.float32).copy()
     start[:, 1] += 0.5 - parity
     w = max(int(view.subpix_window), 2)
