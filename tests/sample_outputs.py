@@ -27,9 +27,11 @@ downstream of the camera orientation move too (1e-15 in the poses, 1e-6
 relative in the identified gains, measured on the present code: 1 thread
 against 2), which the changes accepted then had hidden.
 
-The linear algebra rounds its last bits with the BLAS thread count, so the
-reference is recorded, and the guard processes, with one thread
-(:data:`PINNED_THREADS`)::
+The linear algebra rounds its last bits with the BLAS thread count. Every
+stage now runs on one BLAS thread whatever the environment
+(:func:`trialproc.runner.core.one_blas_thread`); the reference is still
+recorded, and the guard still processes, with the environment pinned too
+(:data:`PINNED_THREADS`), so nothing outside a stage can differ either::
 
     OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 python -m trialproc process TRIAL
 

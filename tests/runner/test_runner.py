@@ -280,3 +280,38 @@ def test_unknown_or_mistyped_parameter_is_refused_before_anything_runs(trial: Pa
     with pytest.raises(ManifestError, match=r"p.toml: params.t_a.scale: expected an integer; got 'big'"):
         _run(trial, '[params.t_a]\nscale = "big"\n')
     assert CALLS == [] and not (trial / "out" / "cache" / "t_a.json").exists()
+
+
+def _blas_threads() -> list[int]:
+    from threadpoolctl import threadpool_info
+
+    return [int(i["num_threads"]) for i in threadpool_info() if i["user_api"] == "blas"]
+
+
+def _threads_stage(ctx: StageContext) -> StageOutput:
+    pieces = ctx.map(_piece_threads, [0, 1])
+    p = write_text_atomic(ctx.out_dir / "threads.json", json.dumps({"stage": _blas_threads(), "pieces": pieces}))
+    return StageOutput({"threads": p}, {})
+
+
+def _piece_threads(_: int) -> list[int]:
+    return _blas_threads()
+
+
+def test_a_stage_and_its_pieces_run_their_linear_algebra_on_one_blas_thread(trial: Path) -> None:
+    """The same bits whatever the scheduler: a BLAS rounds a product by how it splits it among its threads."""
+    from threadpoolctl import threadpool_limits
+
+    from trialproc.runner.campaign import ProcessMap
+
+    table = {"t_threads": Stage("t_threads", _threads_stage)}
+    (trial / "p.toml").write_text('[pipeline]\nname = "p"\nstages = ["t_threads"]\n')
+    with threadpool_limits(limits=2, user_api="blas"):
+        before = _blas_threads()
+        for map_fn in (None, ProcessMap(2)):
+            kw = {} if map_fn is None else {"map_fn": map_fn}
+            run_pipeline(load_manifest(trial), load_pipeline(trial / "p.toml"), table=table, force=True, **kw)
+            seen = json.loads((trial / "out" / "threads.json").read_text())
+            assert seen["stage"] and set(seen["stage"]) == {1}
+            assert all(set(p) == {1} for p in seen["pieces"]), seen
+        assert _blas_threads() == before  # given back after the stage

@@ -12,7 +12,14 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from trialproc.errors import ParameterError, SyncError
-from trialproc.sync.clock import HELD_RATE_SIGMA, fit_clock_by_correlation, fit_clock_map, fit_lag_drift
+from trialproc.sync.clock import (
+    BAND_MAX_FRAC,
+    HELD_RATE_SIGMA,
+    fit_clock_by_correlation,
+    fit_clock_map,
+    fit_lag_drift,
+    signal_band_frac,
+)
 from trialproc.types import Stream
 
 FS = 100.0
@@ -195,9 +202,54 @@ def test_a_coarse_lag_a_quarter_second_off_is_searched_wider() -> None:
         fit_lag_drift(t, swell(t), t[500:2500], swell(t[500:2500] - 3.0), around_s=0.0, rotate=True)
 
 
+def test_a_slow_swell_whose_coarse_lag_is_a_third_of_a_second_off_is_searched_to_its_minimum() -> None:
+    """A swell of 0.02-0.15 Hz, the fit started 0.36 s from its lag: the search's grid ends at the edge and widens.
+
+    The edge was judged by the distance from the start, which rounding put a hair inside it: the fit then
+    started at the edge and walked half a sample per step until it was refused for moving from the peak.
+    """
+    for seed in (4, 5, 6):
+        rng = np.random.default_rng(seed)
+        sea = Sea(rng)
+        sea.f *= 0.3
+        t_a, t_b = np.arange(2000) / FS, np.arange(100, 1900) / FS + 0.0037
+        a = sea(t_a) + rng.normal(0, 0.004, (t_a.size, 3))
+        b = sea(t_b - 0.0123) + rng.normal(0, 0.006, (t_b.size, 3))
+        f = fit_lag_drift(t_a, a, t_b, b, around_s=0.0123 + 0.36, rotate=True)
+        assert abs(f.lag_s - 0.0123) < 3 * f.lag_sigma_s < 0.03
+
+
+def test_a_weak_slow_sea_is_timed_on_its_own_band_with_an_honest_sigma() -> None:
+    """A sea a tenth the usual: the reference is cut where its spectrum meets its noise floor, not at 5 Hz.
+
+    Above the sea's band the reference's derivative, the lag's regressor, is its noise. Cut at 5 Hz, 2 of
+    24 such records were refused and the others scattered 66 ms RMS at z RMS 2.7; cut at the band
+    (:func:`~trialproc.sync.clock.signal_band_frac`, about 2 Hz here) 33 ms at z RMS 0.9, none refused.
+    """
+    rng = np.random.default_rng(1)
+    z = []
+    for _ in range(16):
+        t_a, a, t_b, b = _weak_pair(rng, 0.1)
+        f = fit_lag_drift(t_a, a, t_b, b, around_s=0.0123, rotate=True)
+        assert 1.0 < f.lowpass_hz < 3.0
+        z.append((f.lag_s - 0.0123) / f.lag_sigma_s)
+    assert 0.6 < np.sqrt(np.mean(np.square(z))) < 1.3
+    assert np.max(np.abs(z)) < 3.5
+
+
+def test_the_band_is_where_the_spectrum_meets_the_noise_floor(rng: np.random.Generator) -> None:
+    """A 0.3 Hz sine in white noise: three times its (smoothed) edge; white noise alone or no noise: the cap."""
+    t = np.arange(6000) / FS
+    sine = np.sin(2 * np.pi * 0.3 * t)[:, None]
+    hz = signal_band_frac(sine + rng.normal(0, 0.5, (t.size, 1)), 1 / FS) * FS
+    assert 0.9 <= hz <= 2.1  # 3 x (0.3 Hz + the few 0.1 Hz bins the window and the smoothing spread it over)
+    assert signal_band_frac(rng.normal(0, 1, (t.size, 3)), 1 / FS) == BAND_MAX_FRAC
+    assert signal_band_frac(sine, 1 / FS) == BAND_MAX_FRAC
+
+
 def test_a_lag_the_signal_cannot_time_is_refused() -> None:
-    """A sea a tenth the usual: the cost's curvature, the noise counted, has a direction of no minimum."""
-    t_a, a, t_b, b = _weak_pair(np.random.default_rng(2), 0.1)
+    """A sea a twentieth the usual: the cost's curvature, the noise counted, has a direction of no minimum."""
+    t_a, a, t_b, b = _weak_pair(np.random.default_rng(2), 0.05)
     with pytest.raises(SyncError, match="the cost has no minimum at the fitted lag once the reference's own noise "
                                         "is counted"):
         fit_lag_drift(t_a, a, t_b, b, around_s=0.0123, rotate=True)

@@ -8,7 +8,6 @@ built here.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import platform
 import re
@@ -19,6 +18,7 @@ from typing import Any
 
 from ..manifest import Manifest
 from ..report._common import ReportInputs
+from .digest import sha256_file
 from .json_file import read_json
 from .streams import read_streams
 
@@ -69,9 +69,8 @@ def page_provenance(manifest: Manifest, *, version: str) -> dict[str, Any]:
     inputs: dict[str, Any] = {}
     for p in manifest.input_files():
         name = str(p.relative_to(manifest.root)) if p.is_relative_to(manifest.root) else str(p)
-        if p.is_file():
-            with p.open("rb") as f:
-                inputs[name] = {"sha256": hashlib.file_digest(f, "sha256").hexdigest(), "bytes": p.stat().st_size}
+        if p.is_file():  # hashed once per process: the run's cache keys did it already
+            inputs[name] = {"sha256": sha256_file(p), "bytes": p.stat().st_size}
         else:
             inputs[name] = {"sha256": None, "bytes": None}
     raw = json.loads(json.dumps(manifest.raw, default=str))

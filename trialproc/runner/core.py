@@ -38,6 +38,7 @@ import numpy as np
 from .. import __version__
 from ..errors import InputError, ManifestError, ProcessingError, TrialprocError
 from ..io.atomic import ensure_writable_dir, write_json_atomic, write_text_atomic
+from ..io.digest import sha256_file
 from ..manifest import Manifest
 from ..progress import ProgressFn
 from .generation import (
@@ -49,13 +50,13 @@ from .generation import (
     read_generation,
     write_generation,
 )
-from .hashing import hash_json, hash_modules, module_closure, sha256_file
+from .hashing import hash_json, hash_modules, module_closure
 from .pipeline import Pipeline
 from .stage import MapFn, Stage, StageContext, StageOutput, StageRecord, params_to_dict, parse_params, serial_map
 
 __all__ = ["Stage", "StageContext", "StageOutput", "StageRecord", "RunReport", "run_pipeline",
            "serial_map", "RecordingManifest", "manifest_values", "check_generation", "GenerationCheck", "json_safe",
-           "runtime_warnings_logged"]
+           "runtime_warnings_logged", "one_blas_thread"]
 
 log = logging.getLogger(__name__)
 
@@ -309,7 +310,7 @@ def _run_stage(stage: Stage, key: str, manifest: Manifest, gen: _Generation, ctx
     try:
         # tasks in this process are covered here; those in worker processes log their own
         quiet = ctx if ctx.map is serial_map else dataclasses.replace(ctx, map=_quiet_map(ctx.map, stage.name))
-        with runtime_warnings_logged(stage.name):
+        with runtime_warnings_logged(stage.name), one_blas_thread():
             res = stage.run(quiet)
     except TrialprocError as err:
         err.args = (f"stage {stage.name} failed: {err}; {_resume(stage, manifest)}",)
@@ -335,6 +336,22 @@ def _run_stage(stage: Stage, key: str, manifest: Manifest, gen: _Generation, ctx
 
 
 @contextlib.contextmanager
+def one_blas_thread() -> Iterator[None]:
+    """The linear algebra (OpenBLAS, MKL, BLIS) on one thread while a stage or one of its pieces runs.
+
+    A BLAS rounds the last bits of a product by how it splits the product among its threads, and a stage
+    turns those bits into 1e-15 of a pose and 1e-6 of an identified gain: a trial would give other bits
+    serially (all the cores' threads) than in a worker of a campaign (Dask's workers start with one).
+    Pinned, every scheduler gives the same outputs. Nothing is lost on speed: the stages' products are
+    small, where a threaded BLAS spends more on waking its threads than it saves (``docs/posture.md``).
+    """
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1, user_api="blas"):
+        yield
+
+
+@contextlib.contextmanager
 def runtime_warnings_logged(where: str) -> Iterator[None]:
     """Numerical warnings (numpy's ``RuntimeWarning``: a mean of an empty slice, NaN compared) go to the log.
 
@@ -356,7 +373,7 @@ def runtime_warnings_logged(where: str) -> Iterator[None]:
 
 
 def _call_quietly(fn: Callable[[Any], Any], where: str, item: Any) -> Any:
-    with runtime_warnings_logged(where):
+    with runtime_warnings_logged(where), one_blas_thread():
         return fn(item)
 
 

@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from ..io.atomic import write_json_atomic
-from .hashing import sha256_file
+from ..io.digest import sha256_file
 from .stage import StageRecord
 
 __all__ = ["GENERATION_FILE", "GenerationCheck", "begin_generation", "check_generation", "complete_record",

@@ -1,4 +1,5 @@
-"""Content hashes for caching and provenance, and the import closure of a module."""
+"""Content hashes for caching and provenance (a file's: :func:`trialproc.io.digest.sha256_file`), and the import
+closure of a module."""
 
 from __future__ import annotations
 
@@ -10,29 +11,10 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
-__all__ = ["sha256_file", "hash_json", "hash_modules", "module_closure", "module_imports", "direct_imports",
+__all__ = ["hash_json", "hash_modules", "module_closure", "module_imports", "direct_imports",
            "package_modules", "PACKAGE"]
 
 PACKAGE = "trialproc"
-
-_FILE_CACHE: dict[tuple[str, int, int], str] = {}
-
-
-def sha256_file(path: str | Path) -> str:
-    """SHA-256 of a file's bytes (memoised by path, size and mtime within a process)."""
-    p = Path(path)
-    st = p.stat()
-    key = (str(p.resolve()), st.st_size, st.st_mtime_ns)
-    hit = _FILE_CACHE.get(key)
-    if hit is not None:
-        return hit
-    h = hashlib.sha256()
-    with open(p, "rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            h.update(chunk)
-    digest = h.hexdigest()
-    _FILE_CACHE[key] = digest
-    return digest
 
 
 def hash_json(obj: Any) -> str:
