@@ -103,3 +103,18 @@ def test_trajectories_are_the_3d_point_streams_and_the_clock_starts_at_midnight_
     assert [tr.id for tr in trajs] == ["led"]
     np.testing.assert_array_equal(trajs[0].xyz, np.c_[t, 2 * t, 3 * t])
     assert t0_unix_from_date(dt.date(2010, 6, 12)) == 1276300800.0  # 2010-06-12 00:00:00 UTC
+
+
+def test_stream_messages_are_the_json_of_each_sample_with_null_for_non_finite(tmp_path):
+    t = np.array([0.0, 1e-7, 0.1, 12345.678901234567])
+    a = np.array([np.inf, -0.0, 5e-324, 1.7976931348623157e308])
+    b = np.array([1e16, -np.inf, np.nan, 1 / 3])
+    s = Stream.from_arrays(t, {"a": a, 'quote"d': b}, {"a": "m", 'quote"d': "rad"}, frame="ship", source="x")
+    write_trial_mcap(tmp_path / "trial.mcap", streams={"x": s}, t0_unix_s=0.0)
+    with open(tmp_path / "trial.mcap", "rb") as fh:
+        texts = [msg.data.decode() for _, _, msg in make_reader(fh).iter_messages(topics=["/streams/x"])]
+    def finite(v):
+        return float(v) if np.isfinite(v) else None
+    expected = [json.dumps({"t": float(ti), "a": finite(ai), 'quote"d': finite(bi)}, separators=(",", ":"))
+                for ti, ai, bi in zip(t, a, b, strict=True)]
+    assert sorted(texts, key=lambda x: json.loads(x)["t"]) == expected

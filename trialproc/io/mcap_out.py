@@ -228,14 +228,36 @@ def _stream_schema(name: str, s: Stream, clock: str) -> dict[str, Any]:
             "description": f"{name} from {s.source}; frame {s.frame}; clock: {clock}"}
 
 
+class _Null:
+    """Formats as JSON's ``null`` under ``%r``: a non-finite sample in a stream message."""
+
+    def __repr__(self) -> str:
+        return "null"
+
+
+_NULL = _Null()
+
+
 def _stream_messages(topic: str, s: Stream, t0_ns: int) -> Iterator[tuple[int, str, bytes]]:
-    cols = [str(c) for c in s.data.columns]
-    values = s.data.to_numpy(dtype=np.float64)
-    for t, row in zip(s.t, values, strict=True):
-        msg: dict[str, float | None] = {"t": float(t)}
-        for c, v in zip(cols, row, strict=True):
-            msg[c] = float(v) if math.isfinite(v) else None
-        yield t0_ns + int(round(t * 1e9)), topic, json.dumps(msg, separators=(",", ":")).encode()
+    """One JSON object per sample, ``{"t": ..., <column>: ...}``; a non-finite value is ``null``.
+
+    The text is what ``json.dumps`` writes (Python's shortest round-trip
+    float repr), formatted from one template per stream: the float text
+    is most of the cost, and a dict plus ``json.dumps`` per sample took
+    2.5 times as long on a 90 s trial.
+    """
+    template = '{"t":%r' + "".join(f",{json.dumps(str(c))}:%r" for c in s.data.columns) + "}"
+    values = np.column_stack([np.asarray(s.t, dtype=np.float64), s.data.to_numpy(dtype=np.float64)])
+    stamps = (t0_ns + np.round(values[:, 0] * 1e9).astype(np.int64)).tolist()
+    bad = ~np.isfinite(values)
+    if bad.any():
+        cells = values.astype(object)
+        cells[bad] = _NULL
+        rows = cells.tolist()
+    else:
+        rows = values.tolist()
+    for ns, row in zip(stamps, rows, strict=True):
+        yield ns, topic, (template % tuple(row)).encode()
 
 
 def _rot_to_quat(R: NDArray[np.float64]) -> dict[str, float]:

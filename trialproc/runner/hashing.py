@@ -6,7 +6,7 @@ from __future__ import annotations
 import ast
 import hashlib
 import json
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from functools import cache
 from pathlib import Path
 from typing import Any
@@ -62,6 +62,17 @@ def _import_targets(node: ast.AST, base: str) -> list[list[str]]:
     return [[f"{mod}.{a.name}", mod] for a in node.names]
 
 
+def _statements(nodes: list[ast.stmt]) -> Iterator[ast.AST]:
+    """Every statement in ``nodes`` and the blocks nested in them (an import is a statement: no expression
+    needs a visit, a tenth of the nodes of ``ast.walk``)."""
+    for node in nodes:
+        yield node
+        for block in ("body", "orelse", "finalbody", "handlers", "cases"):
+            sub = getattr(node, block, None)
+            if isinstance(sub, list):
+                yield from _statements(sub)
+
+
 def _ours(name: str) -> bool:
     return (name == PACKAGE or name.startswith(PACKAGE + ".")) and _source(name) is not None
 
@@ -81,7 +92,7 @@ def direct_imports(name: str) -> tuple[str, ...]:
     tree = ast.parse(src.read_bytes(), filename=str(src))
     base = name if _is_package(name) else name.rpartition(".")[0]
     found: set[str] = set()
-    for node in ast.walk(tree):
+    for node in _statements(tree.body):
         for candidates in _import_targets(node, base):
             hit = next((c for c in candidates if _ours(c)), None)
             if hit is not None:

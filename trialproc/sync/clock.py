@@ -664,14 +664,15 @@ def _correlated_covariance(tb: NDArray[np.float64], r: NDArray[np.float64], J: N
     rr[k_of], jj[k_of], have[k_of] = r, J, 1.0
     A = np.einsum("tcp,tcq->pq", jj, jj)
     K = int(min(round(window_s / dt), n_full // 4))
+    X = jj.reshape(n_full, m * p)  # the regressor's lagged products as one matrix product per lag (BLAS)
 
     def term(k: int) -> NDArray[np.float64]:
         n_pairs = float(np.sum(have[: n_full - k] * have[k:]))
         if n_pairs < 8:
             return np.zeros((p, p))
         C = rr[: n_full - k].T @ rr[k:] / n_pairs  # (m, m): E r_c(t) r_c'(t + k)
-        S = np.einsum("tcp,tdq->cdpq", jj[: n_full - k], jj[k:])
-        out: NDArray[np.float64] = np.einsum("cd,cdpq->pq", C, S)
+        S = (X[: n_full - k].T @ X[k:]).reshape(m, p, m, p)  # sum_t J_cp(t) J_dq(t + k)
+        out: NDArray[np.float64] = np.einsum("cd,cpdq->pq", C, S)
         return out
 
     T0 = term(0)
