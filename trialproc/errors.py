@@ -27,7 +27,22 @@ __all__ = [
 
 
 class TrialprocError(Exception):
-    """Base class of every error trialproc raises on purpose."""
+    """Base class of every error trialproc raises on purpose.
+
+    Pickled (an error in a worker process reaches the caller so), it comes back as the same type with the same
+    message and attributes, whatever its ``__init__`` takes.
+    """
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return _rebuild, (type(self), self.args, dict(self.__dict__))
+
+
+def _rebuild(cls: type[TrialprocError], args: tuple[Any, ...], state: dict[str, Any]) -> TrialprocError:
+    # made as its built-in base lays it out (OSError's differs from the other exceptions'), without its __init__
+    err = (OSError if issubclass(cls, OSError) else Exception).__new__(cls)
+    err.args = args
+    err.__dict__.update(state)
+    return err
 
 
 class InputError(TrialprocError, ValueError):

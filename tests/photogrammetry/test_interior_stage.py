@@ -163,3 +163,49 @@ def test_calibration_settings_are_checked_by_name(tmp_path: Path, monkeypatch: p
     bad = Pipeline("interior-only", ("interior",), params={"interior": {"calibration_fields": "weave"}})
     with pytest.raises(ManifestError, match=r"params.interior.calibration_fields.*one of 'auto', 'fields', 'frames'"):
         run_pipeline(load_manifest(root, check_files=False), bad)
+
+
+def _two_media_cameras(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, cam2_media: str) -> Path:
+    """cam1 calibrated from an interlaced board video, cam2 from ``cam2_media``."""
+    from trialproc.io.video import write_video_mjpeg
+    from trialproc.synth.calibration_media import chessboard_points
+
+    truth, r = _only_cam1(tmp_path, monkeypatch)
+    motions = target_motions(truth, chessboard_points(10, 7, 0.05), 5, seed=3, moving=[False] * 5)
+    frames = interlaced_frames(lambda R, t: r.chessboard(R, t, n_cols=10, n_rows=7, square_m=0.05), motions, seed=3)
+    root = _calibration_trial(tmp_path / "trial", ["calib/board.avi"],
+                              ['pattern = "chessboard"', "rows = 6", "cols = 9", "square_m = 0.05"])
+    text = (root / "trial.toml").read_text().replace('calibration = "lib-cam2"',
+                                                      f'calibration = "lib-cam2"\ncalibration_media = ["{cam2_media}"]')
+    (root / "trial.toml").write_text(text)
+    (root / "calib").mkdir()
+    write_video_mjpeg(root / "calib" / "board.avi", (f for _, f in frames), quality=98)
+    return root
+
+
+def test_cameras_calibrated_in_worker_processes_give_the_serial_entries(tmp_path: Path,
+                                                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    from trialproc.runner.campaign import ProcessMap
+
+    root = _two_media_cameras(tmp_path, monkeypatch, "calib/board.avi")
+    serial = run_pipeline(load_manifest(root, check_files=False), EVERY_FRAME).records[0].summary["cameras"]
+    files = {c: (root / "out" / s["path"]).read_bytes() for c, s in serial.items()}
+    rep = run_pipeline(load_manifest(root, check_files=False), EVERY_FRAME, force=True, map_fn=ProcessMap(2))
+    assert rep.ran == ["interior"] and rep.records[0].summary["cameras"] == serial
+    assert {c: (root / "out" / s["path"]).read_bytes() for c, s in serial.items()} == files
+    assert serial["cam1"]["source"] == serial["cam2"]["source"] == "calibration_media"
+
+
+def test_a_camera_that_fails_in_a_worker_process_fails_the_stage_with_its_own_message(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from trialproc.errors import CalibrationError
+    from trialproc.runner.campaign import ProcessMap
+
+    root = _two_media_cameras(tmp_path, monkeypatch, "calib/blank")
+    (root / "calib" / "blank").mkdir()
+    import cv2
+
+    cv2.imwrite(str(root / "calib" / "blank" / "grey.png"), np.full((360, 640), 128, np.uint8))
+    with pytest.raises(CalibrationError, match=r"^stage interior failed: camera cam2: no chessboard of 9x6 found in "
+                                               r"any of 1 image\(s\) or their fields; check \[calibration_target\]"):
+        run_pipeline(load_manifest(root, check_files=False), EVERY_FRAME, map_fn=ProcessMap(2))

@@ -24,7 +24,7 @@ from typing import Any, Literal
 from ...manifest import Manifest
 from ..stage import Stage, StageContext, StageOutput
 
-__all__ = ["InteriorParams", "interior_stage", "STAGES"]
+__all__ = ["InteriorParams", "MediaJob", "calibrate_media", "interior_stage", "STAGES"]
 
 
 @dataclass(frozen=True)
@@ -51,12 +51,24 @@ def _media_mode(cam: Any, params: InteriorParams) -> str:
     return params.calibration_fields if videos else "frames"
 
 
-def _calibrate(m: Manifest, cam: Any, params: InteriorParams) -> tuple[Path, dict[str, Any]]:
+@dataclass(frozen=True)
+class MediaJob:
+    """One camera calibrated from its media: a piece of the stage (picklable, for ``ctx.map``)."""
+
+    camera: Any  # the manifest's camera entry
+    target: Any  # the manifest's [calibration_target]
+    date: Any  # the trial's date (the calibration entry's)
+    out_dir: Path
+    params: InteriorParams
+
+
+def calibrate_media(job: MediaJob) -> tuple[Path, dict[str, Any]]:
+    """Calibrate one camera from its ``calibration_media`` and write its entry under ``out/calibration/``."""
     from ... import __version__
     from ...io.calibration_store import CalibrationEntry, write_calibration
     from ...io.images import iter_media_frames
 
-    t = m.target
+    cam, t, params = job.camera, job.target, job.params
     frames = iter_media_frames(cam.calibration_media, every=params.every_nth_frame,
                                key=f"camera {cam.id} calibration_media")
     what = f"camera {cam.id}: "
@@ -70,21 +82,20 @@ def _calibrate(m: Manifest, cam: Any, params: InteriorParams) -> tuple[Path, dic
         target: dict[str, Any] = {"pattern": "field", "file": tf.source, "n_targets": len(tf.ids)}
         media = {"media_used": "frames", "n_frame_views": len(res.views), "n_field_views": 0}
     else:
-        res, target, media = _calibrate_board(m, cam, params, frames, what)
+        res, target, media = _calibrate_board(t, cam, params, frames, what)
     quality = {"n_views": len(res.views), "rejected_views": res.rejected, "n_images": res.n_images, **media}
-    entry = CalibrationEntry(cam.calibration or cam.id, m.trial.date, res.model, res.rms_px, None, target, quality,
+    entry = CalibrationEntry(cam.calibration or cam.id, job.date, res.model, res.rms_px, None, target, quality,
                              {"trialproc": __version__})
-    path = write_calibration(m.out_dir / "calibration", entry)
-    return path, {"source": "calibration_media", "path": str(path.relative_to(m.out_dir)), "rms_px": res.rms_px,
+    path = write_calibration(job.out_dir / "calibration", entry)
+    return path, {"source": "calibration_media", "path": str(path.relative_to(job.out_dir)), "rms_px": res.rms_px,
                   "n_views": len(res.views), "rejected_views": list(res.rejected), **media}
 
 
-def _calibrate_board(m: Manifest, cam: Any, params: InteriorParams, frames: Any,
+def _calibrate_board(t: Any, cam: Any, params: InteriorParams, frames: Any,
                      what: str) -> tuple[Any, dict[str, Any], dict[str, Any]]:
     from ...photogrammetry.calibrate import CalibrationTarget
     from ...photogrammetry.field_media import calibrate_interlaced
 
-    t = m.target
     res = calibrate_interlaced(frames, CalibrationTarget(t.pattern, t.rows, t.cols, t.square_m, t.subpix_window),
                                mode=_media_mode(cam, params), still_px=params.still_px, max_views=params.max_views,
                                reject=params.reject_views, what=what,
@@ -114,10 +125,14 @@ def _from_library(m: Manifest, cam: Any) -> tuple[Path, dict[str, Any]]:
 def interior_stage(ctx: StageContext) -> StageOutput:
     """Write ``out/calibration/<camera>/<date>.toml`` for every camera (calibrated or selected)."""
     m = ctx.manifest
+    # the cameras with media are independent pieces (seconds of decoding and board search each); the
+    # manifest's fields are read here, where the stage's cache key records them
+    jobs = [MediaJob(c, m.target, m.trial.date, m.out_dir, ctx.params) for c in m.cameras if c.calibration_media]
+    done = dict(zip((j.camera.id for j in jobs), ctx.map(calibrate_media, jobs), strict=True))
     out = StageOutput()
     cams: dict[str, Any] = {}
     for cam in m.cameras:
-        path, cams[cam.id] = _calibrate(m, cam, ctx.params) if cam.calibration_media else _from_library(m, cam)
+        path, cams[cam.id] = done[cam.id] if cam.id in done else _from_library(m, cam)
         out.files[f"calibration_{cam.id}"] = path
     out.summary = {"cameras": cams}
     return out
