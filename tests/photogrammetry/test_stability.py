@@ -11,6 +11,7 @@ from trialproc.errors import CalibrationError, ParameterError
 from trialproc.photogrammetry.bundle import bundle_adjust
 from trialproc.photogrammetry.camera import CameraPose, project, rotation_from_rvec
 from trialproc.photogrammetry.stability import detect_camera_motion
+from trialproc.photogrammetry.triangulate import triangulate
 
 
 def _trial(rng, cabin_rig, *, move_px: float = 0.0, vibrate: bool = False):  # noqa: ANN001, ANN202
@@ -72,13 +73,14 @@ def test_small_significant_step_below_the_floor_is_not_a_move(rng, cabin_rig) ->
     assert [s.moved for s in st] == [False, True, False]
 
 
-def _led_track(rng, cabin_rig, *, shake: tuple[float, float, float] | None = None, timing_s: float = 7e-4):  # noqa: ANN001, ANN202
+def _led_track(rng, cabin_rig, *, shake: tuple[float, float, float] | None = None, timing_s: float = 7e-4,  # noqa: ANN001, ANN202
+               offset_s: float = 0.0):
     """An LED over 20 s at 50 fields/s seen by the three cabin cameras, as the trial's LEDs move.
 
     3-12 s the wand is swept through the volume (up to some 400 px/s in the pictures), then the subject's LED sways
     slowly at hip height. Each camera measures the LED with 0.07 px of centroid noise and at an instant off by
     ``timing_s`` (RMS, per field): a moving LED scatters with its speed. ``shake = (t0, t1, amplitude_px)`` turns
-    camera 2 back and forth at 6 Hz (about its x and y axes) in that span.
+    camera 2 back and forth at 6 Hz (about its x and y axes) in that span; camera 2's clock is ``offset_s`` off.
     """
     rig = cabin_rig(rng, n_points=30)
     t = np.arange(0.0, 20.0, 0.02)
@@ -92,7 +94,8 @@ def _led_track(rng, cabin_rig, *, shake: tuple[float, float, float] | None = Non
 
     uv = np.empty((3, t.size, 2))
     for c, (m, p) in enumerate(zip(rig.models, rig.poses, strict=True)):
-        seen = project(path(t + rng.normal(scale=timing_s, size=t.size)), m, p)
+        late = offset_s if c == 2 else 0.0
+        seen = project(path(t + late + rng.normal(scale=timing_s, size=t.size)), m, p)
         if shake is not None and c == 2:
             t0, t1, amp = shake
             span = (t >= t0) & (t <= t1)
@@ -127,3 +130,32 @@ def test_a_shaking_camera_is_found_while_the_led_is_slow_or_fast(rng, cabin_rig,
     assert len(shaking[0].vibration_windows_s) == 1
     a, b = shaking[0].vibration_windows_s[0]
     assert span[0] - 0.6 < a and b < span[1] + 0.6 and shaking[0].vibration_px >= 0.75
+
+
+@pytest.mark.parametrize("offset_ms", [-3.0, 4.0])
+def test_a_rigid_rig_whose_camera_clock_is_off_by_milliseconds_neither_moved_nor_vibrates(
+        cabin_rig, offset_ms: float) -> None:
+    """A clock a few ms off (what a sync's sigma allows) makes the fast wand's residuals follow its velocity,
+    1-2 px, gone when the slow subject's LED takes over: a step of the mean, not a move. The check takes the
+    timing part out and says how large it is."""
+    uv, models, poses, t = _led_track(np.random.default_rng(5), cabin_rig, offset_s=offset_ms * 1e-3)
+    uv[:, (t > 12.3) & (t < 12.7)] = np.nan  # the wand's LED goes off, the subject's comes on
+    st = detect_camera_motion(uv, models, poses, t, min_shift_px=0.25)
+    assert not any(s.vibrating or s.moved for s in st), [(s.moved, s.shift_px, s.vibrating) for s in st]
+    # the part that followed the velocity, largest in the camera whose clock is off: the wand at up to 400 px/s
+    assert st[2].timing_px == max(s.timing_px for s in st) and 0.2 < st[2].timing_px < 2.0, [s.timing_px for s in st]
+
+
+def test_a_camera_knocked_while_the_wand_is_swept_is_still_found(cabin_rig) -> None:
+    """Taking the timing part out does not take a knock with it: camera 2 turned by 1 px mid-sweep."""
+    rng = np.random.default_rng(6)
+    uv, models, poses, t = _led_track(rng, cabin_rig, offset_s=2e-3)
+    uv[:, (t > 12.3) & (t < 12.7)] = np.nan
+    m, p = models[1], poses[1]
+    turned = CameraPose(p.R_ship_from_camera @ rotation_from_rvec([0.0, 1.0 / m.fx, 0.0]), p.position_m)
+    late = (t > 8.0) & np.isfinite(uv[0, :, 0])
+    X = triangulate(uv[[0, 2]][:, late], [models[0], models[2]], [poses[0], poses[2]]).points
+    uv[1, late] = project(X, m, turned) + rng.normal(scale=0.07, size=(int(late.sum()), 2))
+    st = detect_camera_motion(uv, models, poses, t, camera_ids=["cam1", "cam2", "cam3"], min_shift_px=0.25)
+    assert [s.moved for s in st] == [False, True, False]
+    assert abs(st[1].change_time_s - 8.0) < 0.5 and 0.7 < abs(st[1].shift_px[0]) < 1.3

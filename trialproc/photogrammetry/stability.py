@@ -9,7 +9,9 @@ residual scatter.
 
 Each camera is checked against points intersected from the other cameras
 (leave one out), and the worst camera is explained away before the others are
-judged again (see :func:`detect_camera_motion`).
+judged again (see :func:`detect_camera_motion`). The part of the residuals
+that follows the point's velocity (clock offsets between the cameras) is
+taken out before both tests (:func:`_timing_part`).
 
 * Moves: the likelihood-ratio change-point statistic for a shift of the mean
   of the 2D residual vector, ``T_k = k (n - k) / n * |m_1 - m_2|^2 / sigma^2``
@@ -83,6 +85,9 @@ class CameraStability:
     noise_px, noise_tau_s : float
         The camera's measurement noise model, per coordinate
         ``sigma^2 = noise_px^2 + (noise_tau_s * speed)^2`` (speed in px/s).
+    timing_px : float
+        RMS of the residuals' part that follows the point's velocity (clock offsets between the cameras,
+        :func:`_timing_part`), px; taken out before both tests.
     """
 
     camera: str
@@ -98,6 +103,7 @@ class CameraStability:
     vibration_px: float = 0.0
     noise_px: float = float("nan")
     noise_tau_s: float = float("nan")
+    timing_px: float = 0.0
 
     @property
     def stable(self) -> bool:
@@ -145,12 +151,63 @@ def _image_speed(t: Array, uv: Array) -> Array:
     return out
 
 
+def _velocity(t: Array, x: Array) -> Array:
+    """Velocity (n, d) of a time-ordered point (n, d): the mean of the steps to its neighbours within
+    ``_SPEED_GAP_S`` (0 without one); units of ``x`` per s."""
+    if t.size < 2:
+        return np.zeros(x.shape)
+    dt = np.diff(t)
+    near = (dt > 0) & (dt <= _SPEED_GAP_S)
+    step = np.full((dt.size, x.shape[1]), np.nan)
+    step[near] = np.diff(x, axis=0)[near] / dt[near, None]
+    gap = np.full((1, x.shape[1]), np.nan)
+    both = np.stack([np.r_[gap, step], np.r_[step, gap]])
+    n = np.isfinite(both[..., 0]).sum(axis=0)
+    out: Array = np.where(n[:, None] > 0, np.nansum(both, axis=0) / np.maximum(n, 1)[:, None], 0.0)
+    return out
+
+
+def _timing_part(r: Array, vel: Array) -> Array:
+    """The part of the residuals (n, 2) linear in the point's velocity ``vel`` (n, 3, m/s), least squares.
+
+    A camera whose clock is off by ``d`` against the others sees a moving point where it was ``d`` earlier:
+    its residual is its image velocity times ``d`` (the wand swept at 400 px/s and 3 ms make 1.2 px); another
+    camera's offset shifts the point the others intersect along its velocity, which projects into the camera
+    judged as a linear function of that velocity too. Such residuals come and go with the motion: left in,
+    the end of the wand's sweep is a step of the mean (a "move") and a fast stretch excess scatter
+    ("vibration"). A knock or a shake does not follow the point's velocity, so it stays in what is left.
+    Residuals beyond 5 robust sigmas of the fit (a slip of the tracking) are left out of it.
+    """
+    keep = np.ones(r.shape[0], dtype=bool)
+    part = np.zeros_like(r)
+    for _ in range(5):
+        if keep.sum() <= 3 * vel.shape[1] or not np.any(vel[keep]):
+            return np.zeros_like(r)
+        M = np.linalg.lstsq(vel[keep], r[keep], rcond=None)[0]
+        part = vel @ M
+        e = np.hypot(*(r - part).T)
+        scale = 1.4826 * float(np.median(e)) / 1.1774  # the median of a 2D Gaussian's norm is 1.1774 sigma
+        new = e <= 5.0 * max(scale, 1e-9)
+        if np.array_equal(new, keep):
+            break
+        keep = new
+    return part
+
+
 def _noise_model(q: Array, v2: Array) -> tuple[float, float]:
     """``(s0^2, tau^2)`` of ``E[q] = s0^2 + tau^2 v^2``: iteratively reweighted, bursts left out."""
     from scipy.optimize import nnls
 
     cut = _chi2_isf(1e-3, 2) / 2.0  # q / E[q] of a sound residual is chi-square(2) / 2
-    sol = nnls(np.c_[np.ones(q.size), v2], q)[0]  # start: every residual, unweighted
+    # start: the median of each tenth of the speeds (a chi-square(2) / 2 variable's median is ln 2 of its mean):
+    # an unweighted fit of every residual follows its few largest ones, and from a start with no speed term the
+    # fast points all look like outliers and the term never comes back
+    edges = np.quantile(v2, np.linspace(0.0, 1.0, 11))
+    bins = np.clip(np.searchsorted(edges, v2, side="right") - 1, 0, 9)
+    filled = [k for k in range(10) if np.any(bins == k)]
+    med = np.array([np.median(q[bins == k]) / np.log(2.0) for k in filled])
+    mv2 = np.array([np.mean(v2[bins == k]) for k in filled])
+    sol = nnls(np.c_[np.ones(med.size), mv2], med)[0]
     a, b = max(float(sol[0]), 1e-12), float(sol[1])
     for _ in range(20):
         pred = a + b * v2
@@ -203,9 +260,12 @@ def _vibration(t: Array, r: Array, v: Array, window: int, alpha: float, min_rati
 
 
 def _judge(cid: str, r: Array, tc: Array, v: Array, alpha: float, window: int, min_shift_px: float,
-           min_ratio: float, min_vibration_px: float) -> tuple[CameraStability, float]:
-    """Verdict for one time-ordered residual series and its excess (> 1 = flagged)."""
+           min_ratio: float, min_vibration_px: float, vel: Array | None = None) -> tuple[CameraStability, float]:
+    """Verdict for one time-ordered residual series and its excess (> 1 = flagged); ``vel`` (n, 3) the velocity
+    of the points, m/s, whose timing part (:func:`_timing_part`) is taken out first."""
     n = r.shape[0]
+    part = _timing_part(r, vel) if vel is not None else np.zeros_like(r)
+    r = r - part
     d = np.diff(r, axis=0).ravel()
     sigma = max(1.4826 * float(np.median(np.abs(d - np.median(d)))) / np.sqrt(2.0), 1e-9)
     k, T = _change_point(r, sigma)
@@ -216,13 +276,15 @@ def _judge(cid: str, r: Array, tc: Array, v: Array, alpha: float, window: int, m
     when = 0.5 * (tc[k - 1] + tc[k]) if moved else float("nan")
     flat = r - np.where(np.arange(n)[:, None] >= k, shift, 0.0) if moved else r
     spans, vib, left, (s0, tau) = _vibration(tc, flat, v, window, alpha, min_ratio, min_vibration_px)
-    st = CameraStability(cid, bool(moved), float(when), shift, T, thr, bool(spans), spans, sigma, n, left, s0, tau)
+    timing = float(np.sqrt(np.mean(np.sum(part**2, axis=1)))) if n else 0.0
+    st = CameraStability(cid, bool(moved), float(when), shift, T, thr, bool(spans), spans, sigma, n, left, s0, tau,
+                         timing)
     return st, max(T / thr if moved else 0.0, vib)
 
 
 def _loo_residuals(uv: Array, models: Sequence[CameraModel], poses: Sequence[CameraPose], c: int,
-                   trusted: list[int]) -> Array:
-    """Residuals of camera c against points intersected from the trusted cameras other than c."""
+                   trusted: list[int]) -> tuple[Array, Array]:
+    """Residuals of camera c against points intersected from the trusted cameras other than c, and the points."""
     others = [i for i in trusted if i != c]
     use = others if len(others) >= 2 else sorted(set(others) | {c})
     sub = np.full_like(uv, np.nan)
@@ -231,7 +293,7 @@ def _loo_residuals(uv: Array, models: Sequence[CameraModel], poses: Sequence[Cam
     ok = np.isfinite(X[:, 0])
     res = np.full((uv.shape[1], 2), np.nan)
     res[ok] = uv[c, ok] - project(X[ok], models[c], poses[c])
-    return res
+    return res, X
 
 
 def detect_camera_motion(
@@ -311,18 +373,19 @@ def detect_camera_motion(
     while True:
         best, best_excess, best_st = -1, 1.0, None
         for c in trusted:
-            r = _loo_residuals(uv, models, poses, c, trusted)
+            r, X = _loo_residuals(uv, models, poses, c, trusted)
             ok = np.all(np.isfinite(r), axis=1) & np.isfinite(tt)
             order = np.argsort(tt[ok], kind="stable")
             rc, tc = r[ok][order], tt[ok][order]
             speed = _image_speed(tc, uv[c][ok][order] - rc)  # of the point the other cameras intersect
+            vel = _velocity(tc, X[ok][order])
             if rc.shape[0] < min_obs:
                 log.warning("camera %s: only %d residuals, stability not judged", ids[c], rc.shape[0])
                 verdicts[c] = CameraStability(ids[c], False, float("nan"), np.zeros(2), 0.0, float("inf"), False,
                                               [], float("nan"), int(rc.shape[0]))
                 continue
             st, excess = _judge(ids[c], rc, tc, speed, alpha, window, min_shift_px, min_vibration_ratio,
-                                min_vibration_px)
+                                min_vibration_px, vel)
             verdicts[c] = st
             if excess > best_excess:
                 best, best_excess, best_st = c, excess, st
