@@ -159,3 +159,13 @@ def test_a_camera_knocked_while_the_wand_is_swept_is_still_found(cabin_rig) -> N
     st = detect_camera_motion(uv, models, poses, t, camera_ids=["cam1", "cam2", "cam3"], min_shift_px=0.25)
     assert [s.moved for s in st] == [False, True, False]
     assert abs(st[1].change_time_s - 8.0) < 0.5 and 0.7 < abs(st[1].shift_px[0]) < 1.3
+
+
+def test_a_transient_in_the_first_half_second_is_not_a_move(cabin_rig) -> None:
+    """Half a pixel for the first 0.5 s of the record (the first fields of a sweep), then nothing: a change of
+    the mean, but one that does not last (``MIN_SIDE_S``), so not a move."""
+    uv, models, poses, t = _led_track(np.random.default_rng(7), cabin_rig)
+    first = t < 0.5
+    uv[1, first] += np.array([0.5, 0.3])
+    st = detect_camera_motion(uv, models, poses, t, min_shift_px=0.25)
+    assert not any(s.moved for s in st), [(s.moved, s.change_time_s, s.shift_px) for s in st]

@@ -293,7 +293,8 @@ class ExteriorResult:
         stab = {st.camera: {"moved": bool(st.moved), "min_shift_px": self.min_shift_px,
                             "vibrating": bool(st.vibrating), "change_s": float(st.change_time_s),
                             "shift_px": [float(v) for v in st.shift_px], "statistic": float(st.statistic),
-                            "threshold": float(st.threshold)} for st in self.stability}
+                            "threshold": float(st.threshold), "timing_px": float(st.timing_px)}
+                for st in self.stability}
         final = self.shifts if shifts is None else shifts
         return {
             "switch_tie": self.switch.summary(),

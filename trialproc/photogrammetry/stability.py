@@ -117,7 +117,14 @@ def _chi2_isf(p: float, dof: int) -> float:
     return float(chi2.isf(p, dof))
 
 
-def _change_point(r: Array, sigma: float) -> tuple[int, float]:
+#: a move lasts: each side of a split holds at least this much of the record (s); a change of the residuals'
+#: mean over a shorter stretch at either end is a transient (the first fields of the wand's sweep), not a move
+MIN_SIDE_S = 1.0
+
+
+def _change_point(r: Array, sigma: float, t: Array | None = None) -> tuple[int, float]:
+    """The split ``k`` (the residuals ``r[:k]`` before, ``r[k:]`` after) of the largest statistic, and the
+    statistic; ``t`` the time-ordered instants (each side then spans at least ``MIN_SIDE_S``)."""
     n = r.shape[0]
     c = np.cumsum(r, axis=0)
     k = np.arange(1, n)
@@ -127,6 +134,8 @@ def _change_point(r: Array, sigma: float) -> tuple[int, float]:
     edge = max(2, n // 50)  # a split needs samples on both sides
     T[: edge - 1] = 0.0
     T[n - edge :] = 0.0
+    if t is not None:
+        T[(t[k] - t[0] < MIN_SIDE_S) | (t[-1] - t[k - 1] < MIN_SIDE_S)] = 0.0
     i = int(np.argmax(T))
     return i + 1, float(T[i])
 
@@ -259,6 +268,20 @@ def _vibration(t: Array, r: Array, v: Array, window: int, alpha: float, min_rati
     return spans, excess, float(left_px.max()), (float(np.sqrt(a)), float(np.sqrt(b)))
 
 
+def _lasting(r: Array, k: int, min_shift_px: float) -> bool:
+    """Does the step at ``k`` hold on both halves of each side? A move is a step: the mean is constant before
+    and after. Each side is halved; the step from the inner halves (just before to just after) and from the
+    outer halves (the start to the end) must both reach ``min_shift_px`` and point the same way. A transient
+    at one end moves one outer half only."""
+    before, after = r[:k], r[k:]
+    if before.shape[0] < 2 or after.shape[0] < 2:
+        return False
+    b1, b2 = before[: before.shape[0] // 2].mean(axis=0), before[before.shape[0] // 2 :].mean(axis=0)
+    a1, a2 = after[: after.shape[0] // 2].mean(axis=0), after[after.shape[0] // 2 :].mean(axis=0)
+    inner, outer = a1 - b2, a2 - b1
+    return bool(min(np.hypot(*inner), np.hypot(*outer)) >= min_shift_px and float(inner @ outer) > 0)
+
+
 def _judge(cid: str, r: Array, tc: Array, v: Array, alpha: float, window: int, min_shift_px: float,
            min_ratio: float, min_vibration_px: float, vel: Array | None = None) -> tuple[CameraStability, float]:
     """Verdict for one time-ordered residual series and its excess (> 1 = flagged); ``vel`` (n, 3) the velocity
@@ -268,10 +291,10 @@ def _judge(cid: str, r: Array, tc: Array, v: Array, alpha: float, window: int, m
     r = r - part
     d = np.diff(r, axis=0).ravel()
     sigma = max(1.4826 * float(np.median(np.abs(d - np.median(d)))) / np.sqrt(2.0), 1e-9)
-    k, T = _change_point(r, sigma)
+    k, T = _change_point(r, sigma, tc)
     thr = _chi2_isf(alpha / n, 2)
     step = r[k:].mean(axis=0) - r[:k].mean(axis=0)
-    moved = thr < T and float(np.hypot(*step)) >= min_shift_px
+    moved = thr < T and float(np.hypot(*step)) >= min_shift_px and _lasting(r, k, min_shift_px)
     shift = step if moved else np.zeros(2)
     when = 0.5 * (tc[k - 1] + tc[k]) if moved else float("nan")
     flat = r - np.where(np.arange(n)[:, None] >= k, shift, 0.0) if moved else r
