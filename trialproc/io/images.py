@@ -9,6 +9,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import FormatError, InputError, MissingInputError
+from .prefetch import prefetched
 
 __all__ = ["iter_media_frames", "VIDEO_EXTENSIONS", "IMAGE_EXTENSIONS"]
 
@@ -41,18 +42,23 @@ def iter_media_frames(paths: Sequence[str | Path], *, every: int = 1, key: str =
         if not p.exists():
             raise MissingInputError(p, key)
         if p.suffix.lower() in VIDEO_EXTENSIONS:
-            import av
-
-            try:
-                with av.open(str(p)) as container:
-                    stream = container.streams.video[0]
-                    for i, frame in enumerate(container.decode(stream)):
-                        if i % max(every, 1) == 0:
-                            yield f"{p.name}#{i}", np.asarray(frame.to_ndarray(format="gray"))
-            except av.error.FFmpegError as err:
-                raise FormatError(p, None, f"cannot decode the video ({err})", "re-encode it with ffmpeg") from err
+            # the next frames decode in a thread while the caller searches this one (both leave the GIL)
+            yield from prefetched(_video_frames(p, every))
         else:
             img = cv2.imread(str(p), cv2.IMREAD_GRAYSCALE)
             if img is None:
                 raise FormatError(p, None, "not an image OpenCV can read", "give JPEG/PNG/TIFF images or a video")
             yield p.name, np.asarray(img, dtype=np.uint8)
+
+
+def _video_frames(p: Path, every: int) -> Iterator[tuple[str, NDArray[np.uint8]]]:
+    import av
+
+    try:
+        with av.open(str(p)) as container:
+            stream = container.streams.video[0]
+            for i, frame in enumerate(container.decode(stream)):
+                if i % max(every, 1) == 0:
+                    yield f"{p.name}#{i}", np.asarray(frame.to_ndarray(format="gray"))
+    except av.error.FFmpegError as err:
+        raise FormatError(p, None, f"cannot decode the video ({err})", "re-encode it with ffmpeg") from err
