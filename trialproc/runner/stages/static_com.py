@@ -156,6 +156,7 @@ def _cameras(ctx: StageContext, ids: Sequence[str]) -> tuple[list[CameraModel], 
 def _from_videos(ctx: StageContext) -> StaticCapture:
     from ...biomech.static_com import capture_from_videos
     from ...io.label_fixes import read_label_fixes
+    from ...io.prefetch import prefetched
     from ...io.video import iter_fields
 
     m = ctx.manifest
@@ -163,7 +164,8 @@ def _from_videos(ctx: StageContext) -> StaticCapture:
     models, poses = _cameras(ctx, ids)
     order = {c.id: c.field_order for c in m.cameras}
     fix_path = m.root / LABEL_FIXES_FILE
-    fields = {c: iter_fields(m.static_videos[c], field_order=order.get(c, "auto")) for c in ids}
+    # each camera's fields decode in a thread of their own while the markers of the last frame are searched
+    fields = {c: prefetched(iter_fields(m.static_videos[c], field_order=order.get(c, "auto")), depth=4) for c in ids}
     return capture_from_videos(fields, models, poses, height_m=m.subject.height_m, facing=m.subject.facing,
                                options=ctx.params.capture_options(), fixes=read_label_fixes(fix_path),
                                fixes_name=fix_path.name)
