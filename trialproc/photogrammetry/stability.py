@@ -144,40 +144,37 @@ def _change_point(r: Array, sigma: float, t: Array | None = None) -> tuple[int, 
 _SPEED_GAP_S = 0.1
 
 
-def _image_speed(t: Array, uv: Array) -> Array:
-    """Image speed at each time-ordered point, px/s (0 where its neighbours are too far apart in time)."""
-    if t.size < 2:
-        return np.zeros(t.size)
-    dt = np.diff(t)
-    step = np.hypot(*np.diff(uv, axis=0).T)
-    near = (dt > 0) & (dt <= _SPEED_GAP_S)
-    s = np.full(dt.size, np.nan)
-    s[near] = step[near] / dt[near]
-    both = np.c_[np.r_[np.nan, s], np.r_[s, np.nan]]
-    n = np.isfinite(both).sum(axis=1)
-    v = np.where(n > 0, np.nansum(both, axis=1) / np.maximum(n, 1), 0.0)
-    out: Array = v
-    return out
-
-
-def _velocity(t: Array, x: Array) -> Array:
-    """Velocity (n, d) of a time-ordered point (n, d): the mean of the steps to its neighbours within
-    ``_SPEED_GAP_S`` (0 without one); units of ``x`` per s."""
-    if t.size < 2:
-        return np.zeros(x.shape)
+def _neighbour_mean(t: Array, steps: Array) -> Array:
+    """Per time-ordered point, the mean of the per-second ``steps`` (n - 1, d) to its two neighbours, using only
+    neighbours within ``_SPEED_GAP_S`` (one LED track); 0 where it has none."""
     dt = np.diff(t)
     near = (dt > 0) & (dt <= _SPEED_GAP_S)
-    step = np.full((dt.size, x.shape[1]), np.nan)
-    step[near] = np.diff(x, axis=0)[near] / dt[near, None]
-    gap = np.full((1, x.shape[1]), np.nan)
-    both = np.stack([np.r_[gap, step], np.r_[step, gap]])
+    s = np.full(steps.shape, np.nan)
+    s[near] = steps[near] / dt[near, None]
+    gap = np.full((1, steps.shape[1]), np.nan)
+    both = np.stack([np.r_[gap, s], np.r_[s, gap]])
     n = np.isfinite(both[..., 0]).sum(axis=0)
     out: Array = np.where(n[:, None] > 0, np.nansum(both, axis=0) / np.maximum(n, 1)[:, None], 0.0)
     return out
 
 
+def _image_speed(t: Array, uv: Array) -> Array:
+    """Image speed at each time-ordered point, px/s (0 where its neighbours are too far apart in time)."""
+    if t.size < 2:
+        return np.zeros(t.size)
+    out: Array = _neighbour_mean(t, np.hypot(*np.diff(uv, axis=0).T)[:, None])[:, 0]
+    return out
+
+
+def _velocity(t: Array, x: Array) -> Array:
+    """Velocity (n, d) of a time-ordered point (n, d), in units of ``x`` per s (see :func:`_neighbour_mean`)."""
+    if t.size < 2:
+        return np.zeros(x.shape)
+    return _neighbour_mean(t, np.diff(x, axis=0))
+
+
 def _timing_part(r: Array, vel: Array) -> Array:
-    """The part of the residuals (n, 2) linear in the point's velocity ``vel`` (n, 3, m/s), least squares.
+    """The part of the residuals (n, 2) linear in the point's velocity ``vel`` ((n, 3), m/s), least squares.
 
     A camera whose clock is off by ``d`` against the others sees a moving point where it was ``d`` earlier:
     its residual is its image velocity times ``d`` (the wand swept at 400 px/s and 3 ms make 1.2 px); another

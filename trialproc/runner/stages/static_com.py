@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Sequence
+from contextlib import ExitStack, closing
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -164,11 +165,15 @@ def _from_videos(ctx: StageContext) -> StaticCapture:
     models, poses = _cameras(ctx, ids)
     order = {c.id: c.field_order for c in m.cameras}
     fix_path = m.root / LABEL_FIXES_FILE
-    # each camera's fields decode in a thread of their own while the markers of the last frame are searched
-    fields = {c: prefetched(iter_fields(m.static_videos[c], field_order=order.get(c, "auto")), depth=4) for c in ids}
-    return capture_from_videos(fields, models, poses, height_m=m.subject.height_m, facing=m.subject.facing,
-                               options=ctx.params.capture_options(), fixes=read_label_fixes(fix_path),
-                               fixes_name=fix_path.name)
+    with ExitStack() as stack:
+        # each camera's fields decode in a thread of their own while the markers of the last frame are searched;
+        # closed (their threads joined) when the capture has taken the frames it uses
+        fields = {c: stack.enter_context(closing(prefetched(iter_fields(m.static_videos[c],
+                                                                         field_order=order.get(c, "auto")), depth=4)))
+                  for c in ids}
+        return capture_from_videos(fields, models, poses, height_m=m.subject.height_m, facing=m.subject.facing,
+                                   options=ctx.params.capture_options(), fixes=read_label_fixes(fix_path),
+                                   fixes_name=fix_path.name)
 
 
 def _from_file(path: Path) -> StaticCapture:
